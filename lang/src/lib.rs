@@ -1,0 +1,1 @@
+//! `tgx-lang`: the T-graph language front end.

@@ -1,0 +1,1 @@
+//! `tgx-sym`: hash-consed symbolic expression graph.
