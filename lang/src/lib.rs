@@ -1,1 +1,13 @@
 //! `tgx-lang`: the T-graph language front end.
+//!
+//! Pipeline: `&[u8]` → [`parse::parse_bytes`] → [`ast::File`] (or
+//! [`diag::Diagnostic`]s) → semantic passes → IR. Diagnostics are rendered
+//! once, at the edge, by [`diag::render`] / [`diag::to_json`].
+
+pub mod ast;
+pub mod diag;
+pub mod parse;
+pub mod span;
+
+pub use diag::Diagnostic;
+pub use span::Span;

@@ -1,0 +1,638 @@
+//! The SQP loop: convexified exact-Hessian QP subproblems (clarabel), an l1
+//! merit line search with a second-order correction, an elastic QP when the
+//! linearisation is inconsistent, a feasibility-restoration mode, and honest
+//! termination.
+
+use std::time::Instant;
+
+use clarabel::solver::SolverStatus;
+
+use crate::nlp::Nlp;
+use crate::qp::{Qp, QpData, QpRows};
+use crate::sparse::{a_mul_add, at_mul_add, quad_upper};
+use crate::transcribe::{initial_point, layout};
+use crate::{
+    colloc, PhaseSolution, Residuals, Scheme, Solution, SolveError, SolveOptions, Status,
+};
+
+const ETA: f64 = 1e-4;
+const REG_MIN: f64 = 1e-9;
+
+struct Bounds {
+    vlo: Vec<f64>,
+    vhi: Vec<f64>,
+    clo: Vec<f64>,
+    chi: Vec<f64>,
+}
+
+fn viol1(c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    c.iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(&c, (&l, &h))| (l - c).max(c - h).max(0.0))
+        .sum()
+}
+
+fn viol_inf(c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    c.iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(&c, (&l, &h))| (l - c).max(c - h).max(0.0))
+        .fold(0.0, f64::max)
+}
+
+fn norm_inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+struct Work {
+    gl: Vec<f64>,
+}
+
+fn residuals(
+    nlp: &Nlp,
+    z: &[f64],
+    lam: &[f64],
+    mu: &[f64],
+    bd: &Bounds,
+    w: &mut Work,
+) -> Residuals {
+    let primal = viol_inf(&nlp.c, &bd.clo, &bd.chi);
+    w.gl.copy_from_slice(&nlp.grad);
+    at_mul_add(&nlp.jac, lam, &mut w.gl);
+    let fixed = nlp.fixed();
+    let mut dual: f64 = 0.0;
+    for j in 0..w.gl.len() {
+        if fixed[j] {
+            continue;
+        }
+        dual = dual.max((w.gl[j] + mu[j]).abs());
+    }
+    let smax = 100.0;
+    let nl = lam.len() + mu.len();
+    let s1 = (lam.iter().map(|v| v.abs()).sum::<f64>() + mu.iter().map(|v| v.abs()).sum::<f64>())
+        / (nl.max(1) as f64);
+    let sd = smax.max(s1) / smax;
+    let mut compl: f64 = 0.0;
+    for (i, &l) in lam.iter().enumerate() {
+        if bd.clo[i] == bd.chi[i] {
+            continue;
+        }
+        let c = nlp.c[i];
+        if l > 0.0 {
+            compl = compl.max(l * (bd.chi[i] - c).max(0.0).min(1e20));
+        } else if l < 0.0 {
+            compl = compl.max(-l * (c - bd.clo[i]).max(0.0).min(1e20));
+        }
+    }
+    for (j, &m) in mu.iter().enumerate() {
+        if fixed[j] {
+            continue;
+        }
+        if m > 0.0 {
+            compl = compl.max(m * (bd.vhi[j] - z[j]).max(0.0).min(1e20));
+        } else if m < 0.0 {
+            compl = compl.max(-m * (z[j] - bd.vlo[j]).max(0.0).min(1e20));
+        }
+    }
+    Residuals {
+        primal,
+        dual: dual / sd,
+        compl: compl / sd,
+    }
+}
+
+fn unscale(zs: &[f64], d: &[f64], out: &mut [f64]) {
+    for ((o, z), d) in out.iter_mut().zip(zs).zip(d) {
+        *o = z * d;
+    }
+}
+
+/// Evaluate values at a trial point; a domain error or non-finite value
+/// rejects the trial instead of failing the solve.
+fn trial_merit(
+    nlp: &mut Nlp,
+    zu: &[f64],
+    bd: &Bounds,
+    nu: f64,
+    obj: f64,
+) -> Result<(f64, f64), SolveError> {
+    nlp.eval(zu, false)?;
+    let v = viol1(&nlp.c, &bd.clo, &bd.chi);
+    Ok((obj * nlp.f + nu * v, v))
+}
+
+pub(crate) fn solve(
+    model: &dyn crate::Model,
+    opts: &SolveOptions,
+) -> Result<Solution, SolveError> {
+    let start = Instant::now();
+    let lay = layout(model, opts)?;
+    let z0 = initial_point(&lay, opts)?;
+    let mut nlp = Nlp::new(model, lay, &z0)?;
+    let zu0 = nlp.consistent_start(&z0)?;
+    let n = nlp.lay.nvar;
+    let m = nlp.lay.ncon;
+    let d = nlp.lay.dvar.clone();
+    let bd = Bounds {
+        vlo: nlp.lay.var_lo.iter().zip(&d).map(|(l, d)| l / d).collect(),
+        vhi: nlp.lay.var_hi.iter().zip(&d).map(|(h, d)| h / d).collect(),
+        clo: nlp.lay.con_lo.iter().zip(&nlp.rcon).map(|(l, r)| l * r).collect(),
+        chi: nlp.lay.con_hi.iter().zip(&nlp.rcon).map(|(h, r)| h * r).collect(),
+    };
+    let mut z: Vec<f64> = zu0.iter().zip(&d).map(|(z, d)| z / d).collect();
+    let mut zu = zu0;
+    let mut zt = vec![0.0; n];
+    let mut ztu = vec![0.0; n];
+    nlp.eval(&zu, true)?;
+    let mut lam = vec![0.0; m];
+    let mut mu = vec![0.0; n];
+    let mut reg = REG_MIN;
+    nlp.hessian(&zu, &lam, 1.0, reg)?;
+    let rows = QpRows::new(&bd.clo, &bd.chi, &bd.vlo, &bd.vhi);
+    let mk = |nlp: &'_ Nlp, z: &'_ [f64], c: &'_ [f64], obj: f64, rho: f64| -> (f64, f64) {
+        let _ = (nlp, z, c);
+        (obj, rho)
+    };
+    let _ = mk;
+    let mut qp = {
+        let data = QpData {
+            p: &nlp.hess,
+            jac: &nlp.jac,
+            grad: &nlp.grad,
+            c: &nlp.c,
+            z: &z,
+            con_lo: &bd.clo,
+            con_hi: &bd.chi,
+            var_lo: &bd.vlo,
+            var_hi: &bd.vhi,
+            obj: 1.0,
+            rho: 0.0,
+        };
+        Qp::new(&rows, &data, false).map_err(SolveError::Invalid)?
+    };
+    let mut eqp: Option<Qp> = None;
+    let mut work = Work { gl: vec![0.0; n] };
+    let mut dx = vec![0.0; n];
+    let mut lam_qp = vec![0.0; m];
+    let mut mu_qp = vec![0.0; n];
+    let mut jdx = vec![0.0; m];
+    let mut c_soc = vec![0.0; m];
+    let mut c0 = vec![0.0; m];
+    let mut penalty: f64 = 0.0;
+    let mut rho: f64 = 100.0;
+    let mut iter = 0usize;
+    let mut qp_total = 0usize;
+    let mut last_alpha = 0.0;
+    let mut last_qp = 0usize;
+    let mut last_tag = ' ';
+    let mut n_accept = 0usize;
+    let mut restoration = false;
+    let mut resto_start_viol = 0.0;
+    let mut resto_steps = 0usize;
+    let mut best: Option<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = None;
+    let status;
+    loop {
+        let res = residuals(&nlp, &z, &lam, &mu, &bd, &mut work);
+        if opts.verbose {
+            if iter % 10 == 0 {
+                eprintln!(
+                    "iter    objective    inf_pr   inf_du   compl   lg(rg) alpha    qp   time[s]"
+                );
+            }
+            eprintln!(
+                "{:4}{} {:+.7e} {:.2e} {:.2e} {:.2e} {:5.1} {:.2e} {:4} {:8.3}",
+                iter,
+                last_tag,
+                nlp.f_raw,
+                res.primal,
+                res.dual,
+                res.compl,
+                reg.log10(),
+                last_alpha,
+                last_qp,
+                start.elapsed().as_secs_f64()
+            );
+        }
+        let score = res.primal.max(res.dual).max(res.compl);
+        if !restoration && best.as_ref().is_none_or(|b| score < b.0) {
+            best = Some((score, zu.clone(), lam.clone(), mu.clone()));
+        }
+        if !restoration && res.primal <= opts.tol && res.dual <= opts.tol && res.compl <= opts.tol
+        {
+            status = Status::Optimal;
+            break;
+        }
+        let acceptable = res.primal <= opts.acceptable_tol
+            && res.dual <= opts.acceptable_tol
+            && res.compl <= opts.acceptable_tol;
+        if acceptable && !restoration {
+            n_accept += 1;
+            if n_accept >= opts.acceptable_iter {
+                status = Status::Acceptable;
+                break;
+            }
+        } else {
+            n_accept = 0;
+        }
+        if iter >= opts.max_iter {
+            status = if acceptable {
+                Status::Acceptable
+            } else {
+                Status::IterationLimit
+            };
+            break;
+        }
+        if opts.time_limit.is_some_and(|tl| start.elapsed() >= tl) {
+            status = if acceptable {
+                Status::Acceptable
+            } else {
+                Status::TimeLimit
+            };
+            break;
+        }
+        iter += 1;
+        let obj = if restoration { 0.0 } else { 1.0 };
+        // ---- QP step -------------------------------------------------------
+        let mut elastic = restoration;
+        let mut got = false;
+        let mut qp_it = 0usize;
+        let v0 = viol1(&nlp.c, &bd.clo, &bd.chi);
+        let mut lin_viol = 0.0;
+        if !restoration {
+            for _attempt in 0..6 {
+                nlp.hessian(&zu, &lam, 1.0, reg)?;
+                let data = QpData {
+                    p: &nlp.hess,
+                    jac: &nlp.jac,
+                    grad: &nlp.grad,
+                    c: &nlp.c,
+                    z: &z,
+                    con_lo: &bd.clo,
+                    con_hi: &bd.chi,
+                    var_lo: &bd.vlo,
+                    var_hi: &bd.vhi,
+                    obj: 1.0,
+                    rho: 0.0,
+                };
+                let out = qp.solve(&data, false).map_err(SolveError::Invalid)?;
+                qp_it += out.iters;
+                match out.status {
+                    SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                        got = true;
+                        break;
+                    }
+                    SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                        elastic = true;
+                        break;
+                    }
+                    _ => {
+                        // Unbounded or numerical trouble: more regularisation.
+                        reg = (reg * 100.0).max(1e-4);
+                    }
+                }
+            }
+            if got {
+                dx.copy_from_slice(&qp.dx);
+                lam_qp.copy_from_slice(&qp.lam);
+                mu_qp.copy_from_slice(&qp.mu);
+                reg = (reg / 10.0).max(REG_MIN);
+            } else if !elastic {
+                elastic = true;
+            }
+        }
+        if elastic {
+            if restoration {
+                nlp.hessian(&zu, &lam, 0.0, reg.max(1e-6))?;
+            } else {
+                rho = rho.max(10.0 * penalty).max(10.0 * norm_inf(&lam));
+            }
+            let data = QpData {
+                p: &nlp.hess,
+                jac: &nlp.jac,
+                grad: &nlp.grad,
+                c: &nlp.c,
+                z: &z,
+                con_lo: &bd.clo,
+                con_hi: &bd.chi,
+                var_lo: &bd.vlo,
+                var_hi: &bd.vhi,
+                obj,
+                rho: if restoration { 1.0 } else { rho },
+            };
+            if eqp.is_none() {
+                eqp = Some(Qp::new(&rows, &data, true).map_err(SolveError::Invalid)?);
+            }
+            let e = eqp.as_mut().ok_or_else(|| SolveError::Invalid("elastic QP".into()))?;
+            let out = e.solve(&data, false).map_err(SolveError::Invalid)?;
+            qp_it += out.iters;
+            if matches!(out.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+                got = true;
+                dx.copy_from_slice(&e.dx);
+                lam_qp.copy_from_slice(&e.lam);
+                mu_qp.copy_from_slice(&e.mu);
+                lin_viol = e.slack_sum;
+            }
+        }
+        qp_total += qp_it;
+        last_qp = qp_it;
+        if !got {
+            if restoration {
+                status = Status::NumericalFailure;
+                break;
+            }
+            // Enter restoration.
+            restoration = true;
+            resto_start_viol = v0;
+            resto_steps = 0;
+            last_tag = 'r';
+            last_alpha = 0.0;
+            continue;
+        }
+        // Infeasible stationary point: no predicted progress on the violation.
+        let pred_viol = v0 - lin_viol;
+        let vinf = viol_inf(&nlp.c, &bd.clo, &bd.chi);
+        if elastic && vinf > opts.tol && pred_viol <= 1e-9 * v0.max(1.0) {
+            if restoration {
+                status = Status::LocallyInfeasible;
+                break;
+            }
+            if rho < 1e8 {
+                rho *= 10.0;
+                last_tag = 'e';
+                continue;
+            }
+            restoration = true;
+            resto_start_viol = v0;
+            resto_steps = 0;
+            last_tag = 'r';
+            continue;
+        }
+        // ---- merit and penalty ---------------------------------------------
+        let gdx = obj * dot(&nlp.grad, &dx);
+        let dpd = quad_upper(&nlp.hess, &dx);
+        let nu = if restoration {
+            1.0
+        } else {
+            let mut nu = penalty.max(1.01 * norm_inf(&lam_qp));
+            if pred_viol > 0.0 {
+                nu = nu.max((gdx + 0.5 * dpd) / (0.5 * pred_viol));
+            }
+            penalty = nu;
+            nu
+        };
+        let pred = (-(gdx + 0.5 * dpd) + nu * pred_viol).max(0.0);
+        let phi0 = obj * nlp.f + nu * v0;
+        c0.copy_from_slice(&nlp.c);
+        jdx.iter_mut().for_each(|v| *v = 0.0);
+        a_mul_add(&nlp.jac, &dx, &mut jdx);
+        // ---- line search -----------------------------------------------------
+        let mut alpha = 1.0;
+        let mut accepted = false;
+        let mut tag = if restoration { 'r' } else if elastic { 'e' } else { ' ' };
+        let mut last_err: Option<SolveError> = None;
+        let tol_phi = 1e-13 * phi0.abs().max(1.0);
+        while alpha >= 1e-10 {
+            for j in 0..n {
+                zt[j] = (z[j] + alpha * dx[j]).clamp(bd.vlo[j], bd.vhi[j]);
+            }
+            unscale(&zt, &d, &mut ztu);
+            match trial_merit(&mut nlp, &ztu, &bd, nu, obj) {
+                Ok((phi, _)) => {
+                    if phi <= phi0 - ETA * alpha * pred + tol_phi {
+                        accepted = true;
+                        break;
+                    }
+                    if alpha == 1.0 && !restoration {
+                        // Second-order correction.
+                        for i in 0..m {
+                            c_soc[i] = nlp.c[i] - jdx[i];
+                        }
+                        let data = QpData {
+                            p: &nlp.hess,
+                            jac: &nlp.jac,
+                            grad: &nlp.grad,
+                            c: &c_soc,
+                            z: &z,
+                            con_lo: &bd.clo,
+                            con_hi: &bd.chi,
+                            var_lo: &bd.vlo,
+                            var_hi: &bd.vhi,
+                            obj,
+                            rho,
+                        };
+                        let sq = if elastic { eqp.as_mut() } else { Some(&mut qp) };
+                        if let Some(sq) = sq {
+                            if let Ok(out) = sq.solve(&data, true) {
+                                qp_total += out.iters;
+                                last_qp += out.iters;
+                                if matches!(
+                                    out.status,
+                                    SolverStatus::Solved | SolverStatus::AlmostSolved
+                                ) {
+                                    for j in 0..n {
+                                        zt[j] = (z[j] + sq.dx[j]).clamp(bd.vlo[j], bd.vhi[j]);
+                                    }
+                                    unscale(&zt, &d, &mut ztu);
+                                    if let Ok((phi, _)) =
+                                        trial_merit(&mut nlp, &ztu, &bd, nu, obj)
+                                    {
+                                        if phi <= phi0 - ETA * pred + tol_phi {
+                                            accepted = true;
+                                            tag = 's';
+                                            break;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                Err(e) => last_err = Some(e),
+            }
+            alpha *= 0.5;
+        }
+        last_alpha = if accepted { alpha } else { 0.0 };
+        if !accepted {
+            // Restore the current point's values.
+            nlp.eval(&zu, true)?;
+            if restoration {
+                if let Some(e) = last_err {
+                    return Err(e);
+                }
+                status = if vinf > opts.tol {
+                    Status::LocallyInfeasible
+                } else {
+                    Status::NumericalFailure
+                };
+                break;
+            }
+            if pred <= 1e-14 * phi0.abs().max(1.0) && vinf <= opts.acceptable_tol {
+                // Nothing left to gain: we are as converged as we can get.
+                let r = residuals(&nlp, &z, &lam_qp, &mu_qp, &bd, &mut work);
+                lam.copy_from_slice(&lam_qp);
+                mu.copy_from_slice(&mu_qp);
+                status = if r.primal.max(r.dual).max(r.compl) <= opts.tol {
+                    Status::Optimal
+                } else if r.primal.max(r.dual).max(r.compl) <= opts.acceptable_tol {
+                    Status::Acceptable
+                } else {
+                    Status::NumericalFailure
+                };
+                break;
+            }
+            restoration = true;
+            resto_start_viol = v0;
+            resto_steps = 0;
+            last_tag = 'r';
+            continue;
+        }
+        // ---- accept ------------------------------------------------------------
+        z.copy_from_slice(&zt);
+        zu.copy_from_slice(&ztu);
+        nlp.eval(&zu, true)?;
+        last_tag = tag;
+        let a = if tag == 's' { 1.0 } else { alpha };
+        if restoration {
+            resto_steps += 1;
+            let v = viol1(&nlp.c, &bd.clo, &bd.chi);
+            if v <= 0.9 * resto_start_viol || v <= opts.tol || resto_steps >= 50 {
+                restoration = false;
+                lam.iter_mut().for_each(|v| *v = 0.0);
+                mu.iter_mut().for_each(|v| *v = 0.0);
+                penalty = 0.0;
+            }
+        } else {
+            for i in 0..m {
+                lam[i] += a * (lam_qp[i] - lam[i]);
+            }
+            for j in 0..n {
+                mu[j] += a * (mu_qp[j] - mu[j]);
+            }
+        }
+        let _ = c0.len();
+    }
+    // Non-converged: return the best iterate.
+    let mut final_res = residuals(&nlp, &z, &lam, &mu, &bd, &mut work);
+    if !matches!(
+        status,
+        Status::Optimal | Status::Acceptable | Status::LocallyInfeasible
+    ) {
+        if let Some((score, bz, bl, bm)) = best {
+            if score < final_res.primal.max(final_res.dual).max(final_res.compl) {
+                zu = bz;
+                lam = bl;
+                mu = bm;
+                z = zu.iter().zip(&d).map(|(z, d)| z / d).collect();
+                nlp.eval(&zu, true)?;
+                final_res = residuals(&nlp, &z, &lam, &mu, &bd, &mut work);
+            }
+        }
+    }
+    if opts.verbose {
+        eprintln!(
+            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s",
+            status,
+            nlp.f_raw,
+            iter,
+            qp_total,
+            start.elapsed().as_secs_f64()
+        );
+    }
+    Ok(build_solution(
+        model, &nlp, &zu, &lam, status, iter, qp_total, final_res, opts.scheme, start,
+    ))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_solution(
+    model: &dyn crate::Model,
+    nlp: &Nlp,
+    zu: &[f64],
+    lam: &[f64],
+    status: Status,
+    iterations: usize,
+    qp_iterations: usize,
+    residuals: Residuals,
+    scheme: Scheme,
+    start: Instant,
+) -> Solution {
+    let lay = &nlp.lay;
+    let np = lay.np;
+    let statics = zu[lay.p_off..lay.p_off + np].to_vec();
+    // Unscaled multipliers: λ = λ̃ r / σ.
+    let lu = |i: usize| lam[i] * nlp.rcon[i] / nlp.fscale;
+    let mut phases = Vec::new();
+    for (k, pl) in lay.phases.iter().enumerate() {
+        let dm = pl.dims;
+        let (nx, nu) = (dm.nx, dm.nu);
+        let (t0, tf) = (zu[pl.t0], zu[pl.tf]);
+        let nn = pl.nnodes();
+        let t: Vec<f64> = pl.grid.tau.iter().map(|tau| t0 + (tf - t0) * tau).collect();
+        let x: Vec<Vec<f64>> = (0..nn)
+            .map(|j| zu[pl.node_off[j]..pl.node_off[j] + nx].to_vec())
+            .collect();
+        let mut u: Vec<Vec<f64>> = (0..nn)
+            .map(|j| {
+                if pl.grid.has_u[j] {
+                    zu[pl.node_off[j] + nx..pl.node_off[j] + nx + nu].to_vec()
+                } else {
+                    vec![0.0; nu]
+                }
+            })
+            .collect();
+        let mut xdot: Vec<Vec<f64>> = (0..nn)
+            .map(|j| {
+                if pl.grid.eval[j] {
+                    nlp.node_outputs(k, j)[..nx].to_vec()
+                } else {
+                    vec![0.0; nx]
+                }
+            })
+            .collect();
+        if matches!(scheme, Scheme::Radau { .. }) && nn >= 2 {
+            let iv = &pl.grid.interval_nodes;
+            let a = iv[iv.len() - 2];
+            colloc::radau_extrapolate_u(&t, &mut u, a, nn - 1);
+            let mut v = Vec::with_capacity(dm.nv(np));
+            v.extend_from_slice(&x[nn - 1]);
+            v.extend_from_slice(&u[nn - 1]);
+            v.extend_from_slice(&statics);
+            v.push(tf);
+            let mut out = vec![0.0; dm.nc()];
+            if model.continuous(k, &v, &mut out).is_ok() && out.iter().all(|v| v.is_finite()) {
+                xdot[nn - 1] = out[..nx].to_vec();
+            } else {
+                xdot[nn - 1] = xdot[nn - 2].clone();
+            }
+        }
+        let defect_multipliers = (0..pl.grid.defects.len())
+            .map(|g| (0..nx).map(|r| lu(pl.defect_row0 + g * nx + r)).collect())
+            .collect();
+        phases.push(PhaseSolution {
+            scheme,
+            t,
+            x,
+            u,
+            xdot,
+            integrals: zu[pl.q_off..pl.q_off + dm.nint].to_vec(),
+            t0,
+            tf,
+            interval_nodes: pl.grid.interval_nodes.clone(),
+            defect_multipliers,
+        });
+    }
+    Solution {
+        status,
+        objective: nlp.f_raw,
+        phases,
+        statics,
+        iterations,
+        qp_iterations,
+        residuals,
+        endpoint_multipliers: (0..lay.nb).map(|i| lu(lay.endpoint_row0 + i)).collect(),
+        wall: start.elapsed(),
+    }
+}
