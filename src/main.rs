@@ -1,3 +1,153 @@
-fn main() {
-    println!("tgxc");
+//! `tgxc`: the T-graph model compiler.
+//!
+//! `tgxc check FILE [--data FILE] [--message-format human|json]` checks a
+//! model (exit 0 when fine, 1 with errors); `tgxc ast FILE` and `tgxc ir
+//! FILE` print the syntax tree and the lowered IR for debugging.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::io::Write;
+use std::process::ExitCode;
+use tgx_lang::driver;
+
+#[derive(Parser)]
+#[command(name = "tgxc", version, about = "Compiler for the T-graph modeling language (.tgx)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum MessageFormat {
+    Human,
+    Json,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check a model: diagnostics, then a summary of the problem.
+    Check {
+        /// The model file (.tgx).
+        file: String,
+        /// A JSON data file: keys are data names, values numbers or arrays.
+        #[arg(long)]
+        data: Option<String>,
+        /// How to print diagnostics.
+        #[arg(long, value_enum, default_value = "human")]
+        message_format: MessageFormat,
+    },
+    /// Print the syntax tree (debugging).
+    Ast {
+        file: String,
+    },
+    /// Print the lowered IR (debugging).
+    Ir {
+        file: String,
+        #[arg(long)]
+        data: Option<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check {
+            file,
+            data,
+            message_format,
+        } => check(&file, data.as_deref(), message_format),
+        Command::Ast { file } => ast(&file),
+        Command::Ir { file, data } => ir(&file, data.as_deref()),
+    }
+}
+
+fn print_diags(out: &driver::Outcome) {
+    let text = out.render();
+    if !text.is_empty() {
+        let _ = write!(std::io::stderr(), "{text}");
+    }
+}
+
+fn check(file: &str, data: Option<&str>, fmt: MessageFormat) -> ExitCode {
+    let out = driver::check_files(file, data);
+    let ok = !out.has_errors();
+    match fmt {
+        MessageFormat::Human => {
+            print_diags(&out);
+            if let Some(s) = &out.summary {
+                print!("{}", s.render());
+            } else {
+                let n = out
+                    .diags
+                    .iter()
+                    .chain(&out.data_diags)
+                    .filter(|d| d.is_error())
+                    .count();
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "error: could not check `{file}` due to {n} previous error{}",
+                    if n == 1 { "" } else { "s" }
+                );
+            }
+        }
+        MessageFormat::Json => {
+            let summary = match &out.summary {
+                Some(s) => serde_json::json!({
+                    "name": s.name, "nx": s.nx, "nu": s.nu, "np": s.np, "label_dim": s.nl,
+                    "city_sets": s.city_sets, "cities": s.cities,
+                    "forbid_sets": s.forbid_sets, "forbids": s.forbids,
+                    "functionals": s.functionals, "integrals": s.integrals,
+                    "path_constraints": s.path, "endpoint_constraints": s.constraints,
+                    "objective": s.objective,
+                    "dynamics_jacobian_nnz": s.dyn_jac_nnz,
+                    "continuous_jacobian_nnz": s.cont_jac_nnz,
+                    "lagrangian_hessian_nnz": s.hess_nnz,
+                }),
+                None => serde_json::Value::Null,
+            };
+            let v = serde_json::json!({
+                "ok": ok,
+                "diagnostics": out.diagnostics_json(),
+                "summary": summary,
+            });
+            println!("{v}");
+        }
+    }
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+fn ast(file: &str) -> ExitCode {
+    let bytes = match std::fs::read(file) {
+        Ok(b) => b,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "error[{}]: cannot read `{file}`: {e}", driver::E_IO);
+            return ExitCode::from(1);
+        }
+    };
+    match tgx_lang::parse::parse_bytes(&bytes) {
+        Ok(f) => {
+            println!("{f:#?}");
+            ExitCode::SUCCESS
+        }
+        Err(d) => {
+            let text = String::from_utf8_lossy(&bytes);
+            let _ = write!(std::io::stderr(), "{}", tgx_lang::diag::render(&d, file, &text));
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn ir(file: &str, data: Option<&str>) -> ExitCode {
+    let out = driver::check_files(file, data);
+    print_diags(&out);
+    match &out.model {
+        Some(m) => {
+            print!("{}", m.pretty());
+            ExitCode::SUCCESS
+        }
+        None => ExitCode::from(1),
+    }
 }

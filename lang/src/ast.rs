@@ -435,3 +435,233 @@ impl Expr {
         }
     }
 }
+
+// ---------------------------------------------------------------- printing
+
+/// A compact, readable dump of the tree (used by snapshot tests and
+/// `tgxc ast`): one line per item/statement with its span, expressions as
+/// S-expressions, e.g. `(>= (idx T (idx C i)) (idx tau i))`.
+pub fn dump(file: &File) -> String {
+    let mut out = format!("problem {} @{:?}\n", file.name.name, file.span);
+    for it in &file.items {
+        dump_item(&mut out, it);
+    }
+    out
+}
+
+fn dump_item(out: &mut String, it: &Item) {
+    use std::fmt::Write as _;
+    let sp = it.span;
+    match &it.kind {
+        ItemKind::Time(t) => {
+            let _ = write!(out, "time {} in [{}, {}]", t.var.name, sx(&t.start), sx(&t.end));
+            for f in &t.free {
+                let _ = write!(out, ", {} free", f.name.name);
+                if let Some(b) = &f.bounds {
+                    let _ = write!(out, " {}", bounds(b));
+                }
+            }
+            let _ = writeln!(out, " @{sp:?}");
+        }
+        ItemKind::Vars { kind, vars } => {
+            let _ = write!(out, "{}", kind.as_str());
+            for (k, v) in vars.iter().enumerate() {
+                let _ = write!(
+                    out,
+                    "{} {}{}",
+                    if k > 0 { "," } else { "" },
+                    v.name.name,
+                    shape(&v.shape)
+                );
+                if let Some(b) = &v.bounds {
+                    let _ = write!(out, " {}", bounds(b));
+                }
+            }
+            let _ = writeln!(out, " @{sp:?}");
+        }
+        ItemKind::Data(ds) => {
+            let _ = write!(out, "data");
+            for (k, d) in ds.iter().enumerate() {
+                let _ = write!(
+                    out,
+                    "{} {}{}",
+                    if k > 0 { "," } else { "" },
+                    d.name.name,
+                    shape(&d.shape)
+                );
+                if let Some(e) = &d.default {
+                    let _ = write!(out, " = {}", sx(e));
+                }
+            }
+            let _ = writeln!(out, " @{sp:?}");
+        }
+        ItemKind::Label(l) => {
+            let _ = write!(out, "label {}{}", l.name.name, shape(&l.shape));
+            match &l.connexion {
+                Connexion::Explicit(e) => {
+                    let _ = writeln!(out, " = {} @{sp:?}", sx(e));
+                }
+                Connexion::Implicit(stmts) => {
+                    let _ = writeln!(out, " where @{sp:?}");
+                    for s in stmts {
+                        dump_stmt(out, s, 1);
+                    }
+                }
+                Connexion::None => {
+                    let _ = writeln!(out, " @{sp:?}");
+                }
+            }
+        }
+        ItemKind::Let(l) => {
+            let params = match &l.params {
+                None => String::new(),
+                Some(ps) => format!(
+                    "({})",
+                    ps.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            };
+            let _ = writeln!(out, "let {}{params} = {} @{sp:?}", l.name.name, sx(&l.body));
+        }
+        ItemKind::Dynamics(b) | ItemKind::Path(b) | ItemKind::Constraints(b) => {
+            let head = match &it.kind {
+                ItemKind::Dynamics(_) => "dynamics",
+                ItemKind::Path(_) => "path",
+                _ => "subject to",
+            };
+            let _ = writeln!(out, "{head} @{sp:?}");
+            for s in &b.stmts {
+                dump_stmt(out, s, 1);
+            }
+        }
+        ItemKind::Set(s) => {
+            let fam = if s.family.is_empty() {
+                String::new()
+            } else {
+                format!("[{}]", bindings(&s.family))
+            };
+            let _ = write!(
+                out,
+                "{} {}{fam} = {}",
+                s.role.as_str(),
+                s.name.name,
+                set_sx(&s.set)
+            );
+            if let Some(on) = &s.on {
+                let _ = write!(out, " on {}", sx(on));
+            }
+            if let Some(w) = &s.during {
+                let _ = write!(out, " during [{}, {}]", sx(&w.lo), sx(&w.hi));
+            }
+            let _ = writeln!(out, " @{sp:?}");
+        }
+        ItemKind::Objective(o) => {
+            let s = match o.sense {
+                Sense::Minimize => "minimize",
+                Sense::Maximize => "maximize",
+            };
+            let _ = writeln!(out, "{s} {} @{sp:?}", sx(&o.expr));
+        }
+    }
+}
+
+fn dump_stmt(out: &mut String, s: &Stmt, indent: usize) {
+    use std::fmt::Write as _;
+    let pad = "  ".repeat(indent);
+    match &s.kind {
+        StmtKind::For { bindings: b, body } => {
+            let _ = writeln!(out, "{pad}for {} @{:?}", bindings(b), s.span);
+            for st in body {
+                dump_stmt(out, st, indent + 1);
+            }
+        }
+        _ => {
+            let _ = writeln!(out, "{pad}{} @{:?}", stmt_sx(s), s.span);
+        }
+    }
+}
+
+fn stmt_sx(s: &Stmt) -> String {
+    match &s.kind {
+        StmtKind::Rel { first, rest } => {
+            let mut t = sx(first);
+            for r in rest {
+                t = format!("{t} {} {}", r.op.as_str(), sx(&r.rhs));
+            }
+            t
+        }
+        StmtKind::Member { elem, set } => format!("{} in {}", sx(elem), set_sx(set)),
+        StmtKind::For { bindings: b, body } => format!(
+            "for {} {{ {} }}",
+            bindings(b),
+            body.iter().map(stmt_sx).collect::<Vec<_>>().join("; ")
+        ),
+    }
+}
+
+fn bounds(b: &Bounds) -> String {
+    format!("in [{}, {}]", sx(&b.lo), sx(&b.hi))
+}
+
+fn shape(s: &[Expr]) -> String {
+    s.iter().map(|e| format!("[{}]", sx(e))).collect()
+}
+
+fn bindings(b: &[Binding]) -> String {
+    b.iter()
+        .map(|b| format!("{} in {}..{}", b.var.name, sx(&b.lo), sx(&b.hi)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn list(es: &[Expr]) -> String {
+    es.iter().map(sx).collect::<Vec<_>>().join(" ")
+}
+
+/// An expression as an S-expression.
+pub fn sx(e: &Expr) -> String {
+    match &e.kind {
+        ExprKind::Int(v) => v.to_string(),
+        ExprKind::Real(v) => format!("{v:?}"),
+        ExprKind::Name(n) => n.clone(),
+        ExprKind::Index { base, indices } => format!("(idx {} {})", sx(base), list(indices)),
+        ExprKind::Call { callee, args } => {
+            if args.is_empty() {
+                format!("(call {})", sx(callee))
+            } else {
+                format!("(call {} {})", sx(callee), list(args))
+            }
+        }
+        ExprKind::Deriv(x) => format!("(' {})", sx(x)),
+        ExprKind::Unary { op, arg } => format!("({} {})", op.as_str(), sx(arg)),
+        ExprKind::Binary { op, lhs, rhs } => {
+            format!("({} {} {})", op.as_str(), sx(lhs), sx(rhs))
+        }
+        ExprKind::Abs(x) => format!("(abs {})", sx(x)),
+        ExprKind::Norm(x) => format!("(norm {})", sx(x)),
+        ExprKind::Tuple(xs) => format!("(tuple {})", list(xs)),
+        ExprKind::Array(xs) => format!("[{}]", list(xs)),
+        ExprKind::Sum { bindings: b, body } => format!("(sum [{}] {})", bindings(b), sx(body)),
+        ExprKind::Integral(x) => format!("(integral {})", sx(x)),
+    }
+}
+
+/// A set expression as an S-expression.
+pub fn set_sx(s: &SetExpr) -> String {
+    match &s.kind {
+        SetExprKind::Shape { name, args } => format!("({} {})", name.name, list(args)),
+        SetExprKind::Ref { name, indices } => {
+            if indices.is_empty() {
+                name.name.clone()
+            } else {
+                format!("(idx {} {})", name.name, list(indices))
+            }
+        }
+        SetExprKind::Implicit(stmts) => format!(
+            "{{ {} }}",
+            stmts.iter().map(stmt_sx).collect::<Vec<_>>().join("; ")
+        ),
+        SetExprKind::Binary { op, lhs, rhs } => {
+            format!("({} {} {})", op.as_str(), set_sx(lhs), set_sx(rhs))
+        }
+    }
+}

@@ -84,6 +84,8 @@ pub fn shape_string(shape: &[usize]) -> String {
 pub struct DataLoc {
     pub line: usize,
     pub column: usize,
+    /// Byte offset in the file.
+    pub byte: usize,
 }
 
 /// One item of a data file.
@@ -128,16 +130,17 @@ impl std::error::Error for DataError {}
 pub fn parse_data(path: &str, text: &str) -> Result<DataFile, DataError> {
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| DataError {
         path: path.to_string(),
-        loc: DataLoc {
-            line: e.line(),
-            column: e.column(),
-        },
+        loc: byte_of(text, e.line(), e.column()),
         message: format!("malformed JSON: {e}"),
     })?;
     let serde_json::Value::Object(map) = value else {
         return Err(DataError {
             path: path.to_string(),
-            loc: DataLoc { line: 1, column: 1 },
+            loc: DataLoc {
+                line: 1,
+                column: 1,
+                byte: 0,
+            },
             message: "a data file must be a JSON object whose keys are data names".into(),
         });
     };
@@ -234,7 +237,33 @@ fn locate_key(text: &str, key: &str) -> DataLoc {
         }
         from = start + needle.len();
     }
-    DataLoc { line: 1, column: 1 }
+    DataLoc {
+        line: 1,
+        column: 1,
+        byte: 0,
+    }
+}
+
+/// The location of a 1-based line and (char) column; a column of 0 means
+/// the line's start.
+fn byte_of(text: &str, line: usize, column: usize) -> DataLoc {
+    let mut start = 0usize;
+    for _ in 1..line.max(1) {
+        match text[start..].find('\n') {
+            Some(p) => start += p + 1,
+            None => break,
+        }
+    }
+    let line_text = &text[start..];
+    let byte = start
+        + line_text
+            .char_indices()
+            .nth(column.saturating_sub(1))
+            .map(|(b, _)| b)
+            .unwrap_or(line_text.len());
+    let mut loc = loc_of(text, byte);
+    loc.byte = byte;
+    loc
 }
 
 /// 1-based line and column (in characters) of a byte offset.
@@ -244,7 +273,11 @@ pub fn loc_of(text: &str, byte: usize) -> DataLoc {
     let line = before.matches('\n').count() + 1;
     let line_start = before.rfind('\n').map(|p| p + 1).unwrap_or(0);
     let column = before[line_start..].chars().count() + 1;
-    DataLoc { line, column }
+    DataLoc {
+        line,
+        column,
+        byte,
+    }
 }
 
 /// One extent of a declared data shape.
@@ -435,14 +468,14 @@ mod tests {
     fn malformed_json_names_line_and_column() {
         let e = parse_data("inst.json", "{\n  \"N\": 3,\n  \"r\": [1, 2,, 3]\n}").unwrap_err();
         assert_eq!(e.path, "inst.json");
-        assert_eq!(e.loc, DataLoc { line: 3, column: 13 });
+        assert_eq!((e.loc.line, e.loc.column, e.loc.byte), (3, 13, 24));
         assert!(e.message.starts_with("malformed JSON: expected value"));
     }
 
     #[test]
     fn ragged_arrays_are_rejected_with_the_row() {
         let e = parse_data("d.json", "{\n \"c\": [[1, 2], [3]]\n}").unwrap_err();
-        assert_eq!(e.loc, DataLoc { line: 2, column: 2 });
+        assert_eq!((e.loc.line, e.loc.column), (2, 2));
         assert_eq!(
             e.message,
             "data item `c`: `c[2]` has 1 entries, but earlier rows have 2 (arrays must be rectangular)"

@@ -18,7 +18,7 @@
 //! | E0006 | a closing `)` `]` `}` that matches no opener, or the wrong one |
 //! | E0007 | a number too large for f64 |
 //! | E0008 | a strict inequality `<` / `>` (use `<=` / `>=`) |
-//! | E0009 | an expression too deep/long to handle ([`crate::parse::MAX_DEPTH`]) |
+//! | E0009 | an expression too deep/long to handle ([`crate::parse::MAX_DEPTH`], [`crate::parse::MAX_OP_RUN`]) |
 //! | E0010 | an unterminated `/* */` comment |
 //! | E0011 | a missing `;` between statements of a block |
 //! | E0012 | an empty file, or one with no `problem NAME` |
@@ -179,6 +179,9 @@ pub fn render_styled(diags: &[Diagnostic], file_name: &str, source: &str, style:
     out
 }
 
+/// Source lines longer than this (in chars) are shown as a window.
+const MAX_LINE: usize = 120;
+
 struct Paint(Style);
 
 impl Paint {
@@ -295,23 +298,39 @@ fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, s
         };
         let (ls, le) = line_bounds(source, first_span.start);
         let (text, cols) = display_line(&source[ls..le]);
-        let _ = writeln!(
-            out,
-            "{} {bar} {}",
-            p.wrap("1;34", &format!("{ln:>width$}")),
-            text.trim_end()
-        );
         // Primary label first on each line, then secondaries in order.
         let mut on_line: Vec<&(Span, &str, bool)> = labels
             .iter()
             .filter(|(s, _, _)| line_col(source, s.start).0 == ln)
             .collect();
         on_line.sort_by_key(|(s, _, prim)| (!*prim, s.start));
+        // Very long lines are shown as a window around the first label.
+        let total = text.chars().count();
+        let anchor = on_line
+            .first()
+            .map(|(s, _, _)| col_of(&cols, s.start - ls))
+            .unwrap_or(0);
+        let (ws, we) = if total > MAX_LINE {
+            let ws = anchor.saturating_sub(MAX_LINE / 3);
+            (ws, (ws + MAX_LINE).min(total))
+        } else {
+            (0, total)
+        };
+        let pre = if ws > 0 { "..." } else { "" };
+        let post = if we < total { "..." } else { "" };
+        let shown: String = text.chars().skip(ws).take(we - ws).collect();
+        let _ = writeln!(
+            out,
+            "{} {bar} {}",
+            p.wrap("1;34", &format!("{ln:>width$}")),
+            format!("{pre}{shown}{post}").trim_end()
+        );
         for (s, msg, prim) in on_line {
-            let c0 = col_of(&cols, s.start - ls);
+            let c0 = col_of(&cols, s.start - ls).clamp(ws, we);
             let send = s.end.min(le).max(s.start);
-            let c1 = col_of(&cols, send - ls);
+            let c1 = col_of(&cols, send - ls).clamp(ws, we);
             let n = c1.saturating_sub(c0).max(1);
+            let c0 = c0 - ws + pre.len();
             let mark = if *prim { "^" } else { "-" };
             let underline = mark.repeat(n);
             let color = if *prim { sev_color } else { "1;34" };

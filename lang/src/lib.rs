@@ -11,3 +11,12 @@ pub mod span;
 
 pub use diag::Diagnostic;
 pub use span::Span;
+
+// Semantics (resolve/check/lower, IR, data, geometry, summary).
+pub mod check;
+pub mod data;
+pub mod driver;
+pub mod geom;
+pub mod ir;
+pub mod lower;
+pub mod summary;

@@ -30,10 +30,14 @@ pub struct TgxParser;
 /// Maximum bracket nesting (`(`, `[`, `{`, `|…|`, `‖…‖` together).
 pub const MAX_NESTING: usize = 256;
 
-/// Maximum depth of an expression / set-expression tree, and maximum run of
-/// prefix or `^` operators that would nest without brackets. Every AST walk
-/// is bounded by this.
-pub const MAX_DEPTH: usize = 256;
+/// Maximum depth of an expression / set-expression tree (a chain
+/// `a + b + c + ...` counts one level per operator). Every recursive AST
+/// walk is bounded by this (plus a few levels for items and statements).
+pub const MAX_DEPTH: usize = 1000;
+
+/// Maximum run of prefix operators or `^` that nest without brackets
+/// (`- - - x`, `a^b^c^...`): the Pratt parser recurses once for each.
+pub const MAX_OP_RUN: usize = 256;
 
 /// At most this many control-character diagnostics are reported.
 const MAX_CHAR_DIAGS: usize = 8;
@@ -63,16 +67,15 @@ pub fn parse_bytes(src: &[u8]) -> Result<File, Vec<Diagnostic>> {
 
 /// Parse a model from text.
 pub fn parse_str(src: &str) -> Result<File, Vec<Diagnostic>> {
-    let pre = prescan(src);
+    let (pre, comments) = scan(src);
     if !pre.is_empty() {
         return Err(pre);
     }
-    init_pest();
     let pairs = match TgxParser::parse(Rule::file, src) {
         Ok(p) => p,
-        Err(e) => return Err(vec![pest_error(src, &e)]),
+        Err(_) => return Err(vec![detailed_error(src)]),
     };
-    let b = Builder::new(src);
+    let b = Builder::new(src, comments);
     let file = pairs
         .into_iter()
         .next()
@@ -91,12 +94,22 @@ pub fn parse_str(src: &str) -> Result<File, Vec<Diagnostic>> {
     }
 }
 
-fn init_pest() {
-    // Detailed parse attempts give "expected `;`"-style token lists. The
-    // setting is process-wide; it is only ever set to `true`, so parses on
-    // other threads are unaffected in behaviour.
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| pest::set_error_detail(true));
+/// Re-parse a failing input with pest's detailed parse attempts on, which
+/// give "expected `;`"-style token lists (2-3x slower, so only on error).
+/// The setting is process-wide: the lock makes every detailed re-parse see
+/// it on; other threads' parses meanwhile only run slower, with the same
+/// result.
+fn detailed_error(src: &str) -> Diagnostic {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
+    pest::set_error_detail(true);
+    let res = TgxParser::parse(Rule::file, src);
+    pest::set_error_detail(false);
+    drop(guard);
+    match res {
+        Err(e) => pest_error(src, &e),
+        Ok(_) => Diagnostic::error("E0004", "could not parse the model", Span::point(0), ""),
+    }
 }
 
 // ---------------------------------------------------------------- prescan
@@ -112,6 +125,17 @@ fn closer_of(c: char) -> char {
 /// Linear checks before parsing: control characters, unterminated block
 /// comments, unbalanced or mismatched brackets and nesting depth, empty file.
 pub fn prescan(src: &str) -> Vec<Diagnostic> {
+    scan(src).0
+}
+
+/// [`prescan`] plus the byte ranges of all comments (for span trimming).
+fn scan(src: &str) -> (Vec<Diagnostic>, Vec<(usize, usize)>) {
+    let mut comments = Vec::new();
+    let diags = scan_into(src, &mut comments);
+    (diags, comments)
+}
+
+fn scan_into(src: &str, comments: &mut Vec<(usize, usize)>) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     let mut stack: Vec<(char, usize)> = Vec::new();
     let mut bars = 0usize; // open |…| / ‖…‖ (heuristic, see below)
@@ -123,11 +147,15 @@ pub fn prescan(src: &str) -> Vec<Diagnostic> {
     while let Some((i, c)) = chars.next() {
         match c {
             '/' if matches!(chars.peek(), Some((_, '/'))) => {
-                for (_, c2) in chars.by_ref() {
+                let mut end = src.len();
+                while let Some(&(j, c2)) = chars.peek() {
                     if c2 == '\n' {
+                        end = j;
                         break;
                     }
+                    chars.next();
                 }
+                comments.push((i, end));
                 continue;
             }
             '/' if matches!(chars.peek(), Some((_, '*'))) => {
@@ -135,7 +163,9 @@ pub fn prescan(src: &str) -> Vec<Diagnostic> {
                 let mut closed = false;
                 while let Some((_, c2)) = chars.next() {
                     if c2 == '*' && matches!(chars.peek(), Some((_, '/'))) {
-                        chars.next();
+                        if let Some((j, _)) = chars.next() {
+                            comments.push((i, j + 1));
+                        }
                         closed = true;
                         break;
                     }
@@ -189,7 +219,7 @@ pub fn prescan(src: &str) -> Vec<Diagnostic> {
             }
             ')' | ']' | '}' => {
                 match stack.pop() {
-                    Some((open, at)) if closer_of(open) == c => {}
+                    Some((open, _)) if closer_of(open) == c => {}
                     Some((open, at_open)) => {
                         diags.push(
                             Diagnostic::error(
@@ -244,7 +274,20 @@ pub fn prescan(src: &str) -> Vec<Diagnostic> {
                 bars = 0;
                 operand_end = false;
             }
-            c if c.is_alphanumeric() || c == '_' || c == '\'' || c == '′' => operand_end = true,
+            c if c.is_alphanumeric() || c == '_' => {
+                // A whole word: a keyword (`minimize |x|`) does not end an operand.
+                let mut end = i + c.len_utf8();
+                while let Some(&(j, c2)) = chars.peek() {
+                    if c2.is_alphanumeric() || c2 == '_' {
+                        chars.next();
+                        end = j + c2.len_utf8();
+                    } else {
+                        break;
+                    }
+                }
+                operand_end = !KEYWORDS.contains(&&src[i..end]);
+            }
+            '\'' | '′' => operand_end = true,
             _ => operand_end = false,
         }
     }
@@ -269,7 +312,7 @@ pub fn prescan(src: &str) -> Vec<Diagnostic> {
             Span::new(at, at + 1),
             format!("this `{open}` is never closed"),
         )
-        .with_secondary(Span::point(src.len()), "the file ends here");
+        .with_secondary(Span::point(src.trim_end().len()), "the file ends here");
         for &(o, a) in stack.iter().rev().skip(1) {
             d = d.with_secondary(Span::new(a, a + 1), format!("this `{o}` is not closed either"));
         }
@@ -313,7 +356,10 @@ pub fn rule_name(rule: Rule) -> Option<&'static str> {
     Some(match rule {
         problem_decl | kw_problem => "`problem`",
         time_decl | vars_decl | data_decl | label_decl | let_decl | dynamics_block
-        | path_block | constraints_block | set_decl | objective => "a declaration",
+        | path_block | constraints_block | set_decl | objective | kw_time | kw_data | kw_label
+        | kw_let | kw_dynamics | kw_path | kw_subject | var_kind | sense | set_role
+        | kw_state | kw_control | kw_static | kw_city | kw_forbid | kw_minimize
+        | kw_maximize => "a declaration",
         EOI => "end of file",
         ident => "a name",
         number => "a number",
@@ -351,7 +397,7 @@ pub fn rule_name(rule: Rule) -> Option<&'static str> {
 fn found_at(src: &str, pos: usize) -> (String, Span) {
     let rest = &src[pos.min(src.len())..];
     let Some(c) = rest.chars().next() else {
-        return ("end of file".to_string(), Span::point(src.len()));
+        return ("end of file".to_string(), Span::point(src.trim_end().len()));
     };
     let len = if c.is_alphanumeric() || c == '_' {
         rest.find(|ch: char| !(ch.is_alphanumeric() || ch == '_' || ch == '.'))
@@ -447,26 +493,26 @@ fn pest_error(src: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
         ErrorVariant::ParsingError { positives, .. } => positives.clone(),
     };
     let mut expected: Vec<String> = Vec::new();
-    let mut push = |s: &str| {
+    fn push(expected: &mut Vec<String>, s: &str) {
         if !expected.iter().any(|e| e == s) {
             expected.push(s.to_string());
         }
-    };
+    }
     // Punctuation the parser would have accepted here.
     let mut tokens: Vec<String> = Vec::new();
     if let Some(att) = e.parse_attempts() {
         for t in att.expected_tokens() {
-            if let pest::ParsingToken::Sensitive { token } = t {
-                if !token.chars().any(|c| c.is_alphanumeric()) && !tokens.contains(&token) {
-                    tokens.push(token);
-                }
+            // (pest does not export the token type; its Display is the token.)
+            let token = t.to_string();
+            if !token.chars().any(|c| c.is_alphanumeric() || c == '_') && !tokens.contains(&token) {
+                tokens.push(token);
             }
         }
     }
     let semi = positives.contains(&Rule::semi) || tokens.iter().any(|t| t == ";");
     for t in ["=", ";", ",", ")", "]", "}", ".."] {
         if tokens.iter().any(|x| x == t) {
-            push(&format!("`{t}`"));
+            push(&mut expected, &format!("`{t}`"));
         }
     }
     let mut names: Vec<&str> = positives.iter().filter_map(|&r| rule_name(r)).collect();
@@ -485,18 +531,20 @@ fn pest_error(src: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
         if n == "`=`, `<=` or `>=`" && expected.iter().any(|e| e == "`=`") {
             expected.retain(|e| e != "`=`");
         }
-        push(n);
+        push(&mut expected, n);
     }
     if expected.is_empty() {
-        push("something else");
+        push(&mut expected, "something else");
     }
     let word = src[found_span.start..found_span.end].to_string();
-    let at_top = positives.iter().any(|r| {
-        matches!(
-            r,
-            Rule::time_decl | Rule::vars_decl | Rule::objective | Rule::set_decl
-        )
-    });
+    let at_top = positives
+        .iter()
+        .any(|r| matches!(r, Rule::var_kind | Rule::set_role | Rule::sense));
+    if at_top {
+        // Between declarations `;` is optional and the end of file is always
+        // possible: neither helps the reader.
+        expected.retain(|e| e != "`;`" && e != "end of file");
+    }
 
     // Missing `;` between two statements of a block.
     if semi
@@ -533,7 +581,11 @@ fn pest_error(src: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
     );
     // Help lines for the usual slips.
     let prev_char = src[..pos].chars().last();
-    if at_top && word.chars().all(|c| c.is_alphanumeric() || c == '_') && !word.is_empty() {
+    let juxtaposed = prev_char.is_some_and(|c| c.is_ascii_digit())
+        && word.chars().next().is_some_and(|c| c.is_alphabetic());
+    if juxtaposed {
+        d = d.with_help("multiplication is written with `*`, e.g. `2*x`");
+    } else if at_top && word.chars().all(|c| c.is_alphanumeric() || c == '_') && !word.is_empty() {
         let best = ITEM_KEYWORDS
             .iter()
             .map(|k| (edit_distance(&word, k), *k))
@@ -552,13 +604,9 @@ fn pest_error(src: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
         }
     } else if KEYWORDS.contains(&word.as_str()) && positives.contains(&Rule::ident) {
         d = d.with_help(format!("`{word}` is a reserved word; choose another name"));
-    } else if prev_char.is_some_and(|c| c.is_ascii_digit())
-        && word.chars().next().is_some_and(|c| c.is_alphabetic())
-    {
-        d = d.with_help("multiplication is written with `*`, e.g. `2*x`");
     } else if word == "<" || word == ">" {
         d = d.with_help("only `<=`, `>=` and `=` relations are allowed");
-    } else if found_span.start >= src.len() {
+    } else if found_span.start >= src.trim_end().len() {
         d = d.with_help("the model ends too early");
     }
     d
@@ -579,14 +627,13 @@ struct D {
 
 struct Builder<'s> {
     src: &'s str,
+    /// Sorted comment ranges, to trim trailing trivia off pest spans.
+    comments: Vec<(usize, usize)>,
     diags: RefCell<Vec<Diagnostic>>,
     pratt: PrattParser<Rule>,
     set_pratt: PrattParser<Rule>,
 }
 
-fn sp(p: &Pair<'_, Rule>) -> Span {
-    p.as_span().into()
-}
 
 /// Children that carry syntax (keywords and punctuation rules dropped).
 fn kids<'i>(p: Pair<'i, Rule>) -> impl Iterator<Item = Pair<'i, Rule>> {
@@ -616,7 +663,7 @@ fn kids<'i>(p: Pair<'i, Rule>) -> impl Iterator<Item = Pair<'i, Rule>> {
 }
 
 impl<'s> Builder<'s> {
-    fn new(src: &'s str) -> Builder<'s> {
+    fn new(src: &'s str, comments: Vec<(usize, usize)>) -> Builder<'s> {
         let pratt = PrattParser::new()
             .op(Op::infix(Rule::add, Assoc::Left) | Op::infix(Rule::sub, Assoc::Left))
             .op(Op::infix(Rule::mul, Assoc::Left) | Op::infix(Rule::div, Assoc::Left))
@@ -630,10 +677,29 @@ impl<'s> Builder<'s> {
             .op(Op::infix(Rule::set_inter, Assoc::Left));
         Builder {
             src,
+            comments,
             diags: RefCell::new(Vec::new()),
             pratt,
             set_pratt,
         }
+    }
+
+    /// The span of a pair without the whitespace and comments pest leaves
+    /// at its end (it skips trivia before optional trailing parts).
+    fn sp(&self, p: &Pair<'_, Rule>) -> Span {
+        let s = p.as_span();
+        let start = s.start();
+        let mut end = s.end();
+        loop {
+            let t = self.src[start..end].trim_end_matches([' ', '\t', '\r', '\n', '\u{FEFF}']);
+            end = start + t.len();
+            // A comment ending exactly at `end`?
+            match self.comments.binary_search_by_key(&end, |&(_, e)| e) {
+                Ok(k) if self.comments[k].0 >= start => end = self.comments[k].0,
+                _ => break,
+            }
+        }
+        Span::new(start, end)
     }
 
     fn err(&self, d: Diagnostic) {
@@ -643,12 +709,12 @@ impl<'s> Builder<'s> {
     fn ident(&self, p: Pair<'_, Rule>) -> Ident {
         Ident {
             name: p.as_str().to_string(),
-            span: sp(&p),
+            span: self.sp(&p),
         }
     }
 
     fn file(&self, p: Pair<'_, Rule>) -> R<File> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut name = None;
         let mut items = Vec::new();
         let mut ok = true;
@@ -672,7 +738,7 @@ impl<'s> Builder<'s> {
     }
 
     fn item(&self, p: Pair<'_, Rule>) -> R<Item> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let kind = match p.as_rule() {
             Rule::time_decl => ItemKind::Time(self.time_decl(p)?),
             Rule::vars_decl => {
@@ -709,14 +775,14 @@ impl<'s> Builder<'s> {
     }
 
     fn time_decl(&self, p: Pair<'_, Rule>) -> R<TimeDecl> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let var = self.ident(it.next().ok_or(Abort)?);
         let start = self.expr(it.next().ok_or(Abort)?)?;
         let end = self.expr(it.next().ok_or(Abort)?)?;
         let mut free = Vec::new();
         for f in it {
-            let fspan = sp(&f);
+            let fspan = self.sp(&f);
             let mut fi = kids(f);
             let name = self.ident(fi.next().ok_or(Abort)?);
             let bounds = fi.next().map(|b| self.bounds(b)).transpose()?;
@@ -736,7 +802,7 @@ impl<'s> Builder<'s> {
     }
 
     fn bounds(&self, p: Pair<'_, Rule>) -> R<Bounds> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let lo = self.expr(it.next().ok_or(Abort)?)?;
         let hi = self.expr(it.next().ok_or(Abort)?)?;
@@ -754,7 +820,7 @@ impl<'s> Builder<'s> {
     }
 
     fn var_item(&self, p: Pair<'_, Rule>) -> R<VarDecl> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let name = self.ident(it.next().ok_or(Abort)?);
         let shape = self.shape(it.next().ok_or(Abort)?)?;
@@ -768,7 +834,7 @@ impl<'s> Builder<'s> {
     }
 
     fn data_item(&self, p: Pair<'_, Rule>) -> R<DataDecl> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let name = self.ident(it.next().ok_or(Abort)?);
         let shape = self.shape(it.next().ok_or(Abort)?)?;
@@ -782,7 +848,7 @@ impl<'s> Builder<'s> {
     }
 
     fn label_decl(&self, p: Pair<'_, Rule>) -> R<LabelDecl> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let name = self.ident(it.next().ok_or(Abort)?);
         let shape = self.shape(it.next().ok_or(Abort)?)?;
@@ -796,7 +862,7 @@ impl<'s> Builder<'s> {
                 if inner.as_rule() == Rule::block {
                     Connexion::Implicit(self.block_of_stmts(inner)?)
                 } else {
-                    Connexion::Implicit(vec![self.stmt(inner)?])
+                    Connexion::Implicit(vec![self.stmt_inner(inner)?])
                 }
             }
         };
@@ -809,7 +875,7 @@ impl<'s> Builder<'s> {
     }
 
     fn let_decl(&self, p: Pair<'_, Rule>) -> R<LetDecl> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p).peekable();
         let name = self.ident(it.next().ok_or(Abort)?);
         let params = if it.peek().map(|c| c.as_rule()) == Some(Rule::let_params) {
@@ -830,7 +896,7 @@ impl<'s> Builder<'s> {
     /// `kw block` → Block.
     fn block_of(&self, p: Pair<'_, Rule>) -> R<Block> {
         let b = kids(p).next().ok_or(Abort)?;
-        let span = sp(&b);
+        let span = self.sp(&b);
         Ok(Block {
             stmts: self.block_of_stmts(b)?,
             span,
@@ -860,7 +926,7 @@ impl<'s> Builder<'s> {
     }
 
     fn binding(&self, p: Pair<'_, Rule>) -> R<Binding> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let var = self.ident(it.next().ok_or(Abort)?);
         let lo = self.expr(it.next().ok_or(Abort)?)?;
@@ -869,8 +935,12 @@ impl<'s> Builder<'s> {
     }
 
     fn stmt(&self, p: Pair<'_, Rule>) -> R<Stmt> {
-        let span = sp(&p);
-        let inner = kids(p).next().ok_or(Abort)?;
+        self.stmt_inner(kids(p).next().ok_or(Abort)?)
+    }
+
+    /// A `for_block` or `simple_stmt` pair.
+    fn stmt_inner(&self, inner: Pair<'_, Rule>) -> R<Stmt> {
+        let span = self.sp(&inner);
         match inner.as_rule() {
             Rule::for_block => {
                 let mut bindings = Vec::new();
@@ -940,7 +1010,7 @@ impl<'s> Builder<'s> {
     fn rel_tail(&self, p: Pair<'_, Rule>) -> R<RelTail> {
         let mut it = kids(p);
         let op_pair = it.next().ok_or(Abort)?;
-        let op_span = sp(&op_pair);
+        let op_span = self.sp(&op_pair);
         let op = match op_pair.as_str() {
             "=" | "==" => RelOp::Eq,
             "<=" | "≤" => RelOp::Le,
@@ -971,7 +1041,7 @@ impl<'s> Builder<'s> {
     }
 
     fn set_decl(&self, p: Pair<'_, Rule>) -> R<SetDecl> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         let mut it = kids(p);
         let role = match it.next().map(|r| r.as_str().to_string()).as_deref() {
             Some("forbid") => SetRole::Forbid,
@@ -983,7 +1053,7 @@ impl<'s> Builder<'s> {
         let mut on: Option<Expr> = None;
         let mut during: Option<Window> = None;
         for c in it {
-            let cspan = sp(&c);
+            let cspan = self.sp(&c);
             match c.as_rule() {
                 Rule::family => family = self.bindings(kids(c))?,
                 Rule::set_expr => set = Some(self.set_expr(c)?),
@@ -1068,7 +1138,7 @@ impl<'s> Builder<'s> {
     }
 
     fn set_primary(&self, p: Pair<'_, Rule>) -> R<(SetExpr, usize)> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         match p.as_rule() {
             Rule::set_paren => {
                 let (inner, d) = self.set_expr_d(kids(p).next().ok_or(Abort)?)?;
@@ -1156,12 +1226,12 @@ impl<'s> Builder<'s> {
             match c.as_rule() {
                 Rule::neg | Rule::pos | Rule::pow => {
                     run += 1;
-                    if run > MAX_DEPTH {
+                    if run > MAX_OP_RUN {
                         self.err(
                             Diagnostic::error(
                                 "E0009",
-                                format!("more than {MAX_DEPTH} operators nest here"),
-                                sp(&c),
+                                format!("more than {MAX_OP_RUN} operators nest here"),
+                                self.sp(&c),
                                 "too many nested operators",
                             )
                             .with_help("use brackets or `let` definitions to simplify it"),
@@ -1182,7 +1252,7 @@ impl<'s> Builder<'s> {
             .map_primary(|q| self.primary(q))
             .map_prefix(|op, rhs| {
                 let rhs = rhs?;
-                let span = sp(&op).to(rhs.e.span);
+                let span = self.sp(&op).to(rhs.e.span);
                 let op = if op.as_rule() == Rule::neg {
                     UnOp::Neg
                 } else {
@@ -1199,7 +1269,7 @@ impl<'s> Builder<'s> {
             })
             .map_postfix(|lhs, op| {
                 let lhs = lhs?;
-                let span = lhs.e.span.to(sp(&op));
+                let span = lhs.e.span.to(self.sp(&op));
                 match op.as_rule() {
                     Rule::prime => self.mk(ExprKind::Deriv(Box::new(lhs.e)), span, lhs.d + 1),
                     Rule::call_args => {
@@ -1259,7 +1329,7 @@ impl<'s> Builder<'s> {
     }
 
     fn primary(&self, p: Pair<'_, Rule>) -> R<D> {
-        let span = sp(&p);
+        let span = self.sp(&p);
         match p.as_rule() {
             Rule::number => Ok(D {
                 e: Expr {
@@ -1365,9 +1435,4 @@ impl<'s> Builder<'s> {
             }
         }
     }
-}
-
-#[allow(dead_code)]
-fn _src_len(b: &Builder<'_>) -> usize {
-    b.src.len()
 }

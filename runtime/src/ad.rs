@@ -28,9 +28,7 @@
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-use crate::model::{
-    EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames,
-};
+use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
 
 /// The number type a generic problem function is written in: `f64` for plain
 /// values, [`Dual`] for first and [`HyperDual`] for second derivatives.
@@ -454,8 +452,7 @@ pub trait AdProblem {
         (0..self.num_endpoint()).map(|i| format!("b{i}")).collect()
     }
     /// `c = [f; g; q](v)`, `v = [x, u, p, t]`.
-    fn continuous<S: Scalar>(&self, phase: usize, v: &[S], out: &mut [S])
-        -> Result<(), EvalError>;
+    fn continuous<S: Scalar>(&self, phase: usize, v: &[S], out: &mut [S]) -> Result<(), EvalError>;
     /// `[J; b](e)`; `J` is minimised.
     fn endpoint<S: Scalar>(&self, e: &[S], out: &mut [S]) -> Result<(), EvalError>;
 }
@@ -532,12 +529,7 @@ fn bound_or(v: &[f64], i: usize, default: f64) -> f64 {
 }
 
 /// Evaluate `func` in dual numbers with `eps` seeded at column `col`.
-fn eval_dual_col<F>(
-    func: &F,
-    x: &[f64],
-    col: usize,
-    out: &mut [Dual],
-) -> Result<(), EvalError>
+fn eval_dual_col<F>(func: &F, x: &[f64], col: usize, out: &mut [Dual]) -> Result<(), EvalError>
 where
     F: Fn(&[Dual], &mut [Dual]) -> Result<(), EvalError>,
 {
@@ -702,7 +694,11 @@ impl<P: AdProblem> AdModel<P> {
                 let d = problem.phase_dims(k);
                 let b = problem.phase_bounds(k);
                 let x_at = |lo: &[f64], hi: &[f64], i: usize, rng: &mut SplitMix| {
-                    let l = bound_or(lo, i, f64::NEG_INFINITY).max(bound_or(&b.x_lo, i, f64::NEG_INFINITY));
+                    let l = bound_or(lo, i, f64::NEG_INFINITY).max(bound_or(
+                        &b.x_lo,
+                        i,
+                        f64::NEG_INFINITY,
+                    ));
                     let h = bound_or(hi, i, f64::INFINITY).min(bound_or(&b.x_hi, i, f64::INFINITY));
                     sample_in(l, h, rng)
                 };
@@ -756,7 +752,13 @@ fn check_len(function: &str, what: &str, got: usize, want: usize) -> Result<(), 
     }
 }
 
-fn jac_values<F>(pat: &FnPatterns, func: F, x: &[f64], vals: &mut [f64], name: &str) -> Result<(), EvalError>
+fn jac_values<F>(
+    pat: &FnPatterns,
+    func: F,
+    x: &[f64],
+    vals: &mut [f64],
+    name: &str,
+) -> Result<(), EvalError>
 where
     F: Fn(&[Dual], &mut [Dual]) -> Result<(), EvalError>,
 {
@@ -1091,7 +1093,12 @@ mod tests {
                 assert!((r.re - f(x0)).abs() < 1e-14, "{name} value");
                 assert!((r.e1 - d1).abs() < 1e-6 * d1.abs().max(1.0), "{name} d1");
                 assert!((r.e2 - d1).abs() < 1e-6 * d1.abs().max(1.0), "{name} d1");
-                assert!((r.e12 - d2).abs() < 1e-5 * d2.abs().max(1.0), "{name} d2 {} {}", r.e12, d2);
+                assert!(
+                    (r.e12 - d2).abs() < 1e-5 * d2.abs().max(1.0),
+                    "{name} d2 {} {}",
+                    r.e12,
+                    d2
+                );
                 let rd = {
                     // Dual through the same path as a generic function.
                     fn via<S: Scalar>(x: S, k: usize) -> S {
@@ -1111,7 +1118,10 @@ mod tests {
                     let k = fs.iter().position(|(n, _, _)| n == name).unwrap_or(0);
                     via(Dual::new(x0, 1.0), k)
                 };
-                assert!((rd.eps - d1).abs() < 1e-6 * d1.abs().max(1.0), "{name} dual");
+                assert!(
+                    (rd.eps - d1).abs() < 1e-6 * d1.abs().max(1.0),
+                    "{name} dual"
+                );
             }
         }
     }

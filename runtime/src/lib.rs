@@ -57,10 +57,14 @@
 pub mod ad;
 pub mod model;
 pub mod problems;
+pub mod tgraph;
+pub mod verify;
 
 mod colloc;
 mod nlp;
 mod qp;
+#[cfg(test)]
+mod selftest;
 mod sparse;
 mod sqp;
 mod transcribe;
@@ -76,7 +80,9 @@ pub enum Scheme {
     Trapezoidal,
     HermiteSimpson,
     /// Legendre–Gauss–Radau with `degree` collocation points per interval (1..=12).
-    Radau { degree: usize },
+    Radau {
+        degree: usize,
+    },
 }
 
 /// A mesh for one phase: interval lengths as fractions of the phase.

@@ -201,8 +201,7 @@ pub trait Model {
     /// Pattern of `∂c/∂v` (`nc × nv`).
     fn continuous_jac_pattern(&self, phase: usize) -> Pattern;
     /// Values of `∂c/∂v` in pattern order.
-    fn continuous_jac(&self, phase: usize, v: &[f64], vals: &mut [f64])
-        -> Result<(), EvalError>;
+    fn continuous_jac(&self, phase: usize, v: &[f64], vals: &mut [f64]) -> Result<(), EvalError>;
     /// Pattern of the lower triangle of `∇²_v Σ λ_i c_i` (`nv × nv`).
     fn continuous_hess_pattern(&self, phase: usize) -> Pattern;
     /// Values of that Hessian in pattern order, `lambda.len() == nc`.
@@ -227,8 +226,7 @@ pub trait Model {
     fn endpoint_jac(&self, e: &[f64], vals: &mut [f64]) -> Result<(), EvalError>;
     /// Pattern of the lower triangle of `∇²_e (λ_0 J + Σ λ_i b_i)`.
     fn endpoint_hess_pattern(&self) -> Pattern;
-    fn endpoint_hess(&self, e: &[f64], lambda: &[f64], vals: &mut [f64])
-        -> Result<(), EvalError>;
+    fn endpoint_hess(&self, e: &[f64], lambda: &[f64], vals: &mut [f64]) -> Result<(), EvalError>;
 }
 
 /// Total length of the endpoint input `e` of a model.

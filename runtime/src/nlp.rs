@@ -246,7 +246,12 @@ impl<'m> Nlp<'m> {
                     "phase {k}: continuous Jacobian pattern entry out of range"
                 )));
             }
-            if hp.rows.iter().zip(&hp.cols).any(|(&r, &c)| r >= nv || c > r) {
+            if hp
+                .rows
+                .iter()
+                .zip(&hp.cols)
+                .any(|(&r, &c)| r >= nv || c > r)
+            {
                 return Err(SolveError::Invalid(format!(
                     "phase {k}: continuous Hessian pattern entry out of range or above the diagonal"
                 )));
@@ -282,8 +287,11 @@ impl<'m> Nlp<'m> {
         let nb = lay.nb;
         let ejp = model.endpoint_jac_pattern();
         let ehp = model.endpoint_hess_pattern();
-        if ejp.nrows != 1 + nb || ejp.ncols != ne || ejp.rows.iter().any(|&r| r > nb)
-            || ejp.cols.iter().any(|&c| c >= ne) || ejp.rows.len() != ejp.cols.len()
+        if ejp.nrows != 1 + nb
+            || ejp.ncols != ne
+            || ejp.rows.iter().any(|&r| r > nb)
+            || ejp.cols.iter().any(|&c| c >= ne)
+            || ejp.rows.len() != ejp.cols.len()
         {
             return Err(SolveError::Invalid(format!(
                 "endpoint Jacobian pattern is {}x{} (or has entries out of range), expected {}x{ne}",
@@ -292,8 +300,14 @@ impl<'m> Nlp<'m> {
                 1 + nb
             )));
         }
-        if ehp.nrows != ne || ehp.ncols != ne || ehp.rows.len() != ehp.cols.len()
-            || ehp.rows.iter().zip(&ehp.cols).any(|(&r, &c)| r >= ne || c > r)
+        if ehp.nrows != ne
+            || ehp.ncols != ne
+            || ehp.rows.len() != ehp.cols.len()
+            || ehp
+                .rows
+                .iter()
+                .zip(&ehp.cols)
+                .any(|(&r, &c)| r >= ne || c > r)
         {
             return Err(SolveError::Invalid(
                 "endpoint Hessian pattern has the wrong size or entries above the diagonal".into(),
@@ -552,7 +566,8 @@ impl<'m> Nlp<'m> {
                 }
                 let off = pl.node_off[j];
                 pc.v[..nx + nu].copy_from_slice(&z[off..off + nx + nu]);
-                pc.v[nx + nu..nx + nu + np].copy_from_slice(&z[self.lay.p_off..self.lay.p_off + np]);
+                pc.v[nx + nu..nx + nu + np]
+                    .copy_from_slice(&z[self.lay.p_off..self.lay.p_off + np]);
                 pc.v[nx + nu + np] = t0 + (tf - t0) * pl.grid.tau[j];
                 let out = &mut pc.c[j * nc..(j + 1) * nc];
                 model
@@ -597,7 +612,10 @@ impl<'m> Nlp<'m> {
             let variable = if r == 0 {
                 "objective".to_string()
             } else {
-                self.endpoint_names.get(r - 1).cloned().unwrap_or(format!("b{}", r - 1))
+                self.endpoint_names
+                    .get(r - 1)
+                    .cloned()
+                    .unwrap_or(format!("b{}", r - 1))
             };
             return Err(SolveError::NonFinite {
                 function: "endpoint".into(),
@@ -676,7 +694,8 @@ impl<'m> Nlp<'m> {
             if d.npath > 0 {
                 for (j, &pr) in pl.path_row.iter().enumerate() {
                     if pr != usize::MAX {
-                        c[pr..pr + d.npath].copy_from_slice(&pc.c[j * nc + nx..j * nc + nx + d.npath]);
+                        c[pr..pr + d.npath]
+                            .copy_from_slice(&pc.c[j * nc + nx..j * nc + nx + d.npath]);
                     }
                 }
             }
@@ -923,7 +942,10 @@ impl<'m> Nlp<'m> {
                             function: "endpoint_hess".into(),
                             phase: None,
                             node: None,
-                            variable: format!("d2/d(e{})d(e{})", self.ehp.rows[e], self.ehp.cols[e]),
+                            variable: format!(
+                                "d2/d(e{})d(e{})",
+                                self.ehp.rows[e], self.ehp.cols[e]
+                            ),
                             value: self.ehv[e],
                         });
                         break;

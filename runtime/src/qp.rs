@@ -11,8 +11,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
 use crate::sparse::assemble;
@@ -127,7 +126,6 @@ fn settings() -> DefaultSettings<f64> {
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .chordal_decomposition_enable(false)
         .max_iter(200)
         .build()
         .unwrap_or_default();

@@ -11,9 +11,7 @@ use crate::nlp::Nlp;
 use crate::qp::{Qp, QpData, QpRows};
 use crate::sparse::{a_mul_add, at_mul_add, quad_upper};
 use crate::transcribe::{initial_point, layout};
-use crate::{
-    colloc, PhaseSolution, Residuals, Scheme, Solution, SolveError, SolveOptions, Status,
-};
+use crate::{colloc, PhaseSolution, Residuals, Scheme, Solution, SolveError, SolveOptions, Status};
 
 const ETA: f64 = 1e-4;
 const REG_MIN: f64 = 1e-9;
@@ -70,7 +68,7 @@ fn residuals(
         }
         dual = dual.max((w.gl[j] + mu[j]).abs());
     }
-    let smax = 100.0;
+    let smax: f64 = 100.0;
     let nl = lam.len() + mu.len();
     let s1 = (lam.iter().map(|v| v.abs()).sum::<f64>() + mu.iter().map(|v| v.abs()).sum::<f64>())
         / (nl.max(1) as f64);
@@ -124,10 +122,7 @@ fn trial_merit(
     Ok((obj * nlp.f + nu * v, v))
 }
 
-pub(crate) fn solve(
-    model: &dyn crate::Model,
-    opts: &SolveOptions,
-) -> Result<Solution, SolveError> {
+pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Solution, SolveError> {
     let start = Instant::now();
     let lay = layout(model, opts)?;
     let z0 = initial_point(&lay, opts)?;
@@ -139,8 +134,20 @@ pub(crate) fn solve(
     let bd = Bounds {
         vlo: nlp.lay.var_lo.iter().zip(&d).map(|(l, d)| l / d).collect(),
         vhi: nlp.lay.var_hi.iter().zip(&d).map(|(h, d)| h / d).collect(),
-        clo: nlp.lay.con_lo.iter().zip(&nlp.rcon).map(|(l, r)| l * r).collect(),
-        chi: nlp.lay.con_hi.iter().zip(&nlp.rcon).map(|(h, r)| h * r).collect(),
+        clo: nlp
+            .lay
+            .con_lo
+            .iter()
+            .zip(&nlp.rcon)
+            .map(|(l, r)| l * r)
+            .collect(),
+        chi: nlp
+            .lay
+            .con_hi
+            .iter()
+            .zip(&nlp.rcon)
+            .map(|(h, r)| h * r)
+            .collect(),
     };
     let mut z: Vec<f64> = zu0.iter().zip(&d).map(|(z, d)| z / d).collect();
     let mut zu = zu0;
@@ -152,11 +159,6 @@ pub(crate) fn solve(
     let mut reg = REG_MIN;
     nlp.hessian(&zu, &lam, 1.0, reg)?;
     let rows = QpRows::new(&bd.clo, &bd.chi, &bd.vlo, &bd.vhi);
-    let mk = |nlp: &'_ Nlp, z: &'_ [f64], c: &'_ [f64], obj: f64, rho: f64| -> (f64, f64) {
-        let _ = (nlp, z, c);
-        (obj, rho)
-    };
-    let _ = mk;
     let mut qp = {
         let data = QpData {
             p: &nlp.hess,
@@ -220,8 +222,7 @@ pub(crate) fn solve(
         if !restoration && best.as_ref().is_none_or(|b| score < b.0) {
             best = Some((score, zu.clone(), lam.clone(), mu.clone()));
         }
-        if !restoration && res.primal <= opts.tol && res.dual <= opts.tol && res.compl <= opts.tol
-        {
+        if !restoration && res.primal <= opts.tol && res.dual <= opts.tol && res.compl <= opts.tol {
             status = Status::Optimal;
             break;
         }
@@ -325,10 +326,15 @@ pub(crate) fn solve(
             if eqp.is_none() {
                 eqp = Some(Qp::new(&rows, &data, true).map_err(SolveError::Invalid)?);
             }
-            let e = eqp.as_mut().ok_or_else(|| SolveError::Invalid("elastic QP".into()))?;
+            let e = eqp
+                .as_mut()
+                .ok_or_else(|| SolveError::Invalid("elastic QP".into()))?;
             let out = e.solve(&data, false).map_err(SolveError::Invalid)?;
             qp_it += out.iters;
-            if matches!(out.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            if matches!(
+                out.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            ) {
                 got = true;
                 dx.copy_from_slice(&e.dx);
                 lam_qp.copy_from_slice(&e.lam);
@@ -391,7 +397,13 @@ pub(crate) fn solve(
         // ---- line search -----------------------------------------------------
         let mut alpha = 1.0;
         let mut accepted = false;
-        let mut tag = if restoration { 'r' } else if elastic { 'e' } else { ' ' };
+        let mut tag = if restoration {
+            'r'
+        } else if elastic {
+            'e'
+        } else {
+            ' '
+        };
         let mut last_err: Option<SolveError> = None;
         let tol_phi = 1e-13 * phi0.abs().max(1.0);
         while alpha >= 1e-10 {
@@ -436,8 +448,7 @@ pub(crate) fn solve(
                                         zt[j] = (z[j] + sq.dx[j]).clamp(bd.vlo[j], bd.vhi[j]);
                                     }
                                     unscale(&zt, &d, &mut ztu);
-                                    if let Ok((phi, _)) =
-                                        trial_merit(&mut nlp, &ztu, &bd, nu, obj)
+                                    if let Ok((phi, _)) = trial_merit(&mut nlp, &ztu, &bd, nu, obj)
                                     {
                                         if phi <= phi0 - ETA * pred + tol_phi {
                                             accepted = true;
@@ -542,7 +553,16 @@ pub(crate) fn solve(
         );
     }
     Ok(build_solution(
-        model, &nlp, &zu, &lam, status, iter, qp_total, final_res, opts.scheme, start,
+        model,
+        &nlp,
+        &zu,
+        &lam,
+        status,
+        iter,
+        qp_total,
+        final_res,
+        opts.scheme,
+        start,
     ))
 }
 

@@ -106,7 +106,9 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
     let np = model.num_static();
     let (p_lo, p_hi) = model.static_bounds();
     if p_lo.len() != np || p_hi.len() != np {
-        return Err(SolveError::Invalid("static bounds have the wrong length".into()));
+        return Err(SolveError::Invalid(
+            "static bounds have the wrong length".into(),
+        ));
     }
     let mut var_lo = Vec::new();
     let mut var_hi = Vec::new();
@@ -158,7 +160,12 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
             (_, Some(ps)) => ps.t,
             _ => scale_of(b.t0.0.min(b.tf.0), b.t0.1.max(b.tf.1)),
         };
-        if xs.iter().chain(&us).chain([&ts]).any(|s| !(*s > 0.0 && s.is_finite())) {
+        if xs
+            .iter()
+            .chain(&us)
+            .chain([&ts])
+            .any(|s| !(*s > 0.0 && s.is_finite()))
+        {
             return Err(SolveError::Invalid(format!(
                 "phase {k}: scales must be positive and finite"
             )));
@@ -270,12 +277,16 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
         });
     }
     if dvar.iter().any(|s| !(*s > 0.0 && s.is_finite())) {
-        return Err(SolveError::Invalid("scales must be positive and finite".into()));
+        return Err(SolveError::Invalid(
+            "scales must be positive and finite".into(),
+        ));
     }
     let nb = model.num_endpoint();
     let (b_lo, b_hi) = model.endpoint_bounds();
     if b_lo.len() != nb || b_hi.len() != nb {
-        return Err(SolveError::Invalid("endpoint bounds have the wrong length".into()));
+        return Err(SolveError::Invalid(
+            "endpoint bounds have the wrong length".into(),
+        ));
     }
     let endpoint_row0 = con_lo.len();
     con_lo.extend_from_slice(&b_lo);
@@ -360,10 +371,7 @@ fn time_guess(b: &PhaseBounds) -> (f64, f64) {
 }
 
 /// The initial point (not yet clamped, integrals not yet set).
-pub(crate) fn initial_point(
-    lay: &Layout,
-    opts: &SolveOptions,
-) -> Result<Vec<f64>, SolveError> {
+pub(crate) fn initial_point(lay: &Layout, opts: &SolveOptions) -> Result<Vec<f64>, SolveError> {
     let mut z = vec![0.0; lay.nvar];
     for (k, ph) in lay.phases.iter().enumerate() {
         let b = &ph.bounds;
@@ -380,7 +388,9 @@ pub(crate) fn initial_point(
             _ => time_guess(b),
         };
         if !(t0.is_finite() && tf.is_finite()) {
-            return Err(SolveError::Invalid(format!("phase {k}: non-finite time guess")));
+            return Err(SolveError::Invalid(format!(
+                "phase {k}: non-finite time guess"
+            )));
         }
         z[ph.t0] = t0;
         z[ph.tf] = tf;

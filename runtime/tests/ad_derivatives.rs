@@ -52,15 +52,28 @@ fn check_case(case: &Case, s: &[f64]) {
     for k in 0..m.num_phases() {
         let v = phase_point(case, k, s);
         let nc = m.phase_dims(k).nc();
-        let lambda: Vec<f64> = (0..nc).map(|i| 1.0 - 0.37 * i as f64 + s[i % s.len()]).collect();
+        let lambda: Vec<f64> = (0..nc)
+            .map(|i| 1.0 - 0.37 * i as f64 + s[i % s.len()])
+            .collect();
         let (je, he) = check_continuous_fd(m, k, &v, &lambda, 1e-6)
             .unwrap_or_else(|e| panic!("{}: {e}", case.name));
-        assert!(je < 1e-6, "{} continuous Jacobian error {je:e} at {v:?}", case.name);
-        assert!(he < 1e-5, "{} continuous Hessian error {he:e} at {v:?}", case.name);
+        assert!(
+            je < 1e-6,
+            "{} continuous Jacobian error {je:e} at {v:?}",
+            case.name
+        );
+        assert!(
+            he < 1e-5,
+            "{} continuous Hessian error {he:e} at {v:?}",
+            case.name
+        );
     }
     let e = endpoint_point(case, s);
-    let lambda: Vec<f64> = (0..=m.num_endpoint()).map(|i| 0.8 + 0.5 * i as f64).collect();
-    let (je, he) = check_endpoint_fd(m, &e, &lambda, 1e-6).unwrap_or_else(|err| panic!("{}: {err}", case.name));
+    let lambda: Vec<f64> = (0..=m.num_endpoint())
+        .map(|i| 0.8 + 0.5 * i as f64)
+        .collect();
+    let (je, he) = check_endpoint_fd(m, &e, &lambda, 1e-6)
+        .unwrap_or_else(|err| panic!("{}: {err}", case.name));
     assert!(je < 1e-6, "{} endpoint Jacobian error {je:e}", case.name);
     assert!(he < 1e-5, "{} endpoint Hessian error {he:e}", case.name);
 }
@@ -102,12 +115,20 @@ fn patterns_are_lower_triangular_and_free_of_duplicates() {
         for (j, h) in pats {
             let mut seen = std::collections::HashSet::new();
             for (&r, &c) in j.rows.iter().zip(&j.cols) {
-                assert!(seen.insert((r, c)), "{}: duplicate Jacobian entry", case.name);
+                assert!(
+                    seen.insert((r, c)),
+                    "{}: duplicate Jacobian entry",
+                    case.name
+                );
             }
             seen.clear();
             for (&r, &c) in h.rows.iter().zip(&h.cols) {
                 assert!(r >= c, "{}: Hessian entry above the diagonal", case.name);
-                assert!(seen.insert((r, c)), "{}: duplicate Hessian entry", case.name);
+                assert!(
+                    seen.insert((r, c)),
+                    "{}: duplicate Hessian entry",
+                    case.name
+                );
             }
         }
     }
@@ -129,21 +150,30 @@ fn double_integrator_patterns_are_exactly_structural() {
 
 #[test]
 fn goddard_hessian_pattern_is_the_nonlinear_block() {
-    let case = problems::by_name("goddard").expect("listed").expect("builds");
+    let case = problems::by_name("goddard")
+        .expect("listed")
+        .expect("builds");
     let h = case.model.continuous_hess_pattern(0);
     // v = [h, v, m, T, t]: h–h, v–h, v–v, m–h, m–v, m–m, T–m (T/m); nothing with t.
     let mut got: Vec<(usize, usize)> = h.rows.iter().copied().zip(h.cols.iter().copied()).collect();
     got.sort();
-    assert_eq!(got, vec![(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (3, 2)]);
+    assert_eq!(
+        got,
+        vec![(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (3, 2)]
+    );
 }
 
 #[test]
 fn wrong_lengths_are_errors_not_panics() {
     let m = AdModel::new(DoubleIntegrator).expect("builds");
     let mut out = vec![0.0; 2];
-    let err = m.continuous(0, &[0.0; 3], &mut out).expect_err("short input");
+    let err = m
+        .continuous(0, &[0.0; 3], &mut out)
+        .expect_err("short input");
     assert_eq!(err.function, "continuous");
     assert_eq!(err.message, "input has length 3, expected 4");
-    let err = m.continuous_jac(5, &[0.0; 4], &mut out).expect_err("bad phase");
+    let err = m
+        .continuous_jac(5, &[0.0; 4], &mut out)
+        .expect_err("bad phase");
     assert_eq!(err.message, "phase 5 out of range (model has 1 phases)");
 }

@@ -59,7 +59,10 @@ impl Graph {
                 }
             }
         }
-        (Pattern::from_sorted(outputs.len(), wrt.len(), entries), values)
+        (
+            Pattern::from_sorted(outputs.len(), wrt.len(), entries),
+            values,
+        )
     }
 
     /// Lower triangle (`row >= col`, positions in `wrt`) of the Hessian of
@@ -114,7 +117,11 @@ impl Graph {
 
     /// Reverse sweep: `Σ_seeds seed · ∂node/∂vars[wrt[k]]` for each `k`,
     /// `None` where identically zero.
-    pub(crate) fn reverse(&mut self, seeds: &[(ExprId, ExprId)], wrt: &[u32]) -> Vec<Option<ExprId>> {
+    pub(crate) fn reverse(
+        &mut self,
+        seeds: &[(ExprId, ExprId)],
+        wrt: &[u32],
+    ) -> Vec<Option<ExprId>> {
         let mut result = vec![None; wrt.len()];
         let top = seeds.iter().map(|s| s.0.index() + 1).max().unwrap_or(0);
         if top == 0 || wrt.is_empty() {

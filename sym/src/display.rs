@@ -200,7 +200,15 @@ impl fmt::Display for DisplayExpr<'_> {
                 },
                 Node::Binary(op, a, b) => match op.notation() {
                     Notation::Infix(s, p) => {
-                        stack.push(Task::Expr(b, p + 1));
+                        // `a*(-b)`, `a - (-2)`: a leading minus on the right
+                        // is always parenthesised.
+                        let neg_right = match *g.node(b) {
+                            Node::Unary(Op::Neg, _) => true,
+                            Node::Const(c) => c.get() < 0.0,
+                            _ => false,
+                        };
+                        let req = if neg_right { Notation::POW } else { p + 1 };
+                        stack.push(Task::Expr(b, req));
                         stack.push(Task::Text(match s {
                             "+" => " + ",
                             "-" => " - ",

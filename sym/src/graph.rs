@@ -150,6 +150,11 @@ impl FxHasher {
 pub(crate) type FxBuild = BuildHasherDefault<FxHasher>;
 
 /// The expression arena. See the crate docs for the invariants.
+///
+/// The builders (`add`, `sin`, …) take handles of this graph; passing a
+/// handle from another graph is a programming error and may panic or build
+/// a wrong expression. [`Graph::insert`] and [`Graph::apply`] check handles
+/// and arity and return a [`GraphError`] instead.
 #[derive(Clone, Debug)]
 pub struct Graph {
     nodes: Vec<Node>,
@@ -268,11 +273,15 @@ impl Graph {
                 return Err(GraphError::InvalidHandle(c));
             }
         }
-        Ok(match *args {
-            [a] => self.unary(a, op),
-            [a, b] => self.binary(op, a, b),
-            _ => unreachable!("arity checked above"),
-        })
+        match *args {
+            [a] => Ok(self.unary(a, op)),
+            [a, b] => Ok(self.binary(op, a, b)),
+            _ => Err(GraphError::Arity {
+                op,
+                expected: op.arity(),
+                got: args.len(),
+            }),
+        }
     }
 
     #[inline]
@@ -550,14 +559,13 @@ impl Graph {
                     }
                 }
             }
-            Op::Min | Op::Max => {
-                if a == b {
-                    return a;
-                }
-            }
+            Op::Min | Op::Max if a == b => return a,
             _ => {}
         }
-        if op.is_commutative() && a > b {
+        // Order by handle, constants first in products (`2*x`) and last in
+        // sums (`x + 1`).
+        let key = |g: &Graph, e: ExprId| (g.as_const(e).is_some() == (op == Op::Add), e);
+        if op.is_commutative() && key(self, a) > key(self, b) {
             std::mem::swap(&mut a, &mut b);
         }
         self.intern(Node::Binary(op, a, b))
@@ -593,6 +601,18 @@ impl Graph {
             }
         }
         mask
+    }
+
+    /// The non-smooth ops ([`Op::is_smooth`] false) reachable from `roots`,
+    /// ascending by node: what a front end rejects inside dynamics.
+    pub fn non_smooth_ops(&self, roots: &[ExprId]) -> Vec<(ExprId, Op)> {
+        self.reachable(roots)
+            .into_iter()
+            .filter_map(|id| match *self.node(id) {
+                Node::Unary(op, _) | Node::Binary(op, _, _) if !op.is_smooth() => Some((id, op)),
+                _ => None,
+            })
+            .collect()
     }
 
     /// The Var slots `id` depends on, sorted and unique.
@@ -648,6 +668,64 @@ impl Graph {
         (v, p)
     }
 
+    // ----- rewriting ----------------------------------------------------
+
+    /// Rebuild `roots` with some leaves replaced: `f` is called once for
+    /// every reachable leaf (Const, Var, Param) and returns its replacement,
+    /// or `None` to keep it. Parents are rebuilt through the simplifying
+    /// builders (so binding a Param to a constant folds what it can).
+    /// Returns the new roots, in order.
+    pub fn substitute(
+        &mut self,
+        roots: &[ExprId],
+        mut f: impl FnMut(&mut Graph, &Node) -> Option<ExprId>,
+    ) -> Vec<ExprId> {
+        let order = self.reachable(roots);
+        let mut map: HashMap<ExprId, ExprId, FxBuild> = HashMap::default();
+        for id in order {
+            let node = self.nodes[id.index()];
+            let new = match node {
+                Node::Const(_) | Node::Var(_) | Node::Param(_) => f(self, &node).unwrap_or(id),
+                Node::Unary(op, a) => {
+                    let a2 = map[&a];
+                    if a2 == a {
+                        id
+                    } else {
+                        self.unary(a2, op)
+                    }
+                }
+                Node::Binary(op, a, b) => {
+                    let (a2, b2) = (map[&a], map[&b]);
+                    if (a2, b2) == (a, b) {
+                        id
+                    } else {
+                        self.binary(op, a2, b2)
+                    }
+                }
+            };
+            map.insert(id, new);
+        }
+        roots.iter().map(|r| map[r]).collect()
+    }
+
+    /// Copy the expressions `roots` of `other` into this graph (hash-consed
+    /// and simplified here); returns their handles in this graph.
+    pub fn copy_from(&mut self, other: &Graph, roots: &[ExprId]) -> Vec<ExprId> {
+        let order = other.reachable(roots);
+        let mut map: HashMap<ExprId, ExprId, FxBuild> = HashMap::default();
+        for id in order {
+            let new = match other.nodes[id.index()] {
+                Node::Const(c) => self.constant(c.get()),
+                Node::Var(s) => self.var(s),
+                Node::Param(s) => self.param(s),
+                Node::Unary(op, a) => self.unary(map[&a], op),
+                Node::Binary(op, a, b) => self.binary(op, map[&a], map[&b]),
+            };
+            map.insert(id, new);
+        }
+        roots.iter().map(|r| map[r]).collect()
+    }
+
     // ----- evaluation ---------------------------------------------------
 
     /// Evaluate `id` on `f64` (reference evaluator: visits the reachable
@@ -659,21 +737,61 @@ impl Graph {
     }
 
     /// Evaluate several outputs on any [`Scalar`].
-    pub fn eval_many<S: Scalar>(&self, ids: &[ExprId], vars: &[S], params: &[S]) -> Result<Vec<S>, EvalError> {
+    pub fn eval_many<S: Scalar>(
+        &self,
+        ids: &[ExprId],
+        vars: &[S],
+        params: &[S],
+    ) -> Result<Vec<S>, EvalError> {
         let mut out = vec![S::from_f64(0.0); ids.len()];
         self.eval_into(ids, vars, params, &mut out)?;
         Ok(out)
     }
 
     /// Evaluate one output on any [`Scalar`].
-    pub fn eval_scalar<S: Scalar>(&self, id: ExprId, vars: &[S], params: &[S]) -> Result<S, EvalError> {
+    pub fn eval_scalar<S: Scalar>(
+        &self,
+        id: ExprId,
+        vars: &[S],
+        params: &[S],
+    ) -> Result<S, EvalError> {
         let mut out = [S::from_f64(0.0)];
         self.eval_into(&[id], vars, params, &mut out)?;
         Ok(out[0])
     }
 
-    fn eval_into<S: Scalar>(&self, ids: &[ExprId], vars: &[S], params: &[S], out: &mut [S]) -> Result<(), EvalError> {
+    fn eval_into<S: Scalar>(
+        &self,
+        ids: &[ExprId],
+        vars: &[S],
+        params: &[S],
+        out: &mut [S],
+    ) -> Result<(), EvalError> {
         let mask = self.reach_mask(ids);
+        // Missing inputs first: the smallest missing Var slot, else Param
+        // slot (the same rule as `Tape::eval`).
+        let mut missing: Option<(bool, u32)> = None;
+        for (i, &m) in mask.iter().enumerate() {
+            let key = match self.nodes[i] {
+                Node::Var(s) if m && s as usize >= vars.len() => (false, s),
+                Node::Param(s) if m && s as usize >= params.len() => (true, s),
+                _ => continue,
+            };
+            missing = Some(missing.map_or(key, |k| k.min(key)));
+        }
+        if let Some((is_param, s)) = missing {
+            return Err(if is_param {
+                EvalError::MissingInput {
+                    leaf: Leaf::Param(s),
+                    len: params.len(),
+                }
+            } else {
+                EvalError::MissingInput {
+                    leaf: Leaf::Var(s),
+                    len: vars.len(),
+                }
+            });
+        }
         let mut val = vec![S::from_f64(0.0); mask.len()];
         for (i, &m) in mask.iter().enumerate() {
             if !m {
@@ -681,14 +799,8 @@ impl Graph {
             }
             val[i] = match self.nodes[i] {
                 Node::Const(c) => S::from_f64(c.get()),
-                Node::Var(s) => *vars.get(s as usize).ok_or(EvalError::MissingInput {
-                    leaf: Leaf::Var(s),
-                    len: vars.len(),
-                })?,
-                Node::Param(s) => *params.get(s as usize).ok_or(EvalError::MissingInput {
-                    leaf: Leaf::Param(s),
-                    len: params.len(),
-                })?,
+                Node::Var(s) => vars[s as usize],
+                Node::Param(s) => params[s as usize],
                 Node::Unary(op, a) => {
                     let x = val[a.index()];
                     op.eval_checked(x, x).map_err(|kind| EvalError::Domain {
@@ -715,9 +827,8 @@ impl Graph {
         if out.iter().any(|o| !o.value().is_finite()) {
             // Find the first non-finite input, else the first op that made one.
             let is_bad = |i: usize| mask[i] && !val[i].value().is_finite();
-            let leaf_bad = (0..mask.len()).find(|&i| {
-                is_bad(i) && matches!(self.nodes[i], Node::Var(_) | Node::Param(_))
-            });
+            let leaf_bad = (0..mask.len())
+                .find(|&i| is_bad(i) && matches!(self.nodes[i], Node::Var(_) | Node::Param(_)));
             let first = leaf_bad.or_else(|| (0..mask.len()).find(|&i| is_bad(i)));
             if let Some(i) = first {
                 return Err(self.non_finite_error(ExprId(i as u32), |e| val[e.index()].value()));
@@ -728,7 +839,11 @@ impl Graph {
 
     /// The error for a non-finite value at node `at`, given the values of
     /// its operands.
-    pub(crate) fn non_finite_error(&self, at: ExprId, value_of: impl Fn(ExprId) -> f64) -> EvalError {
+    pub(crate) fn non_finite_error(
+        &self,
+        at: ExprId,
+        value_of: impl Fn(ExprId) -> f64,
+    ) -> EvalError {
         let value = value_of(at);
         match self.nodes[at.index()] {
             Node::Var(s) => EvalError::NonFiniteInput {
@@ -760,4 +875,3 @@ impl Graph {
         }
     }
 }
-

@@ -44,7 +44,9 @@
 //! * `x + (-y)` → `x - y`, `x - (-y)` → `x + y`, `(-x) * y` → `-(x * y)`,
 //!   `(-x) / y`, `x / (-y)` → `-(x / y)`;
 //! * `min(x, x)`, `max(x, x)` → `x`;
-//! * operands of commutative ops (`+ * min max`) are ordered by handle.
+//! * operands of commutative ops (`+ * min max`) are ordered by handle,
+//!   constants first in products and last in sums (exact: IEEE `+`, `*`
+//!   commute).
 //! * One rule changes rounding: `x ^ k` with an integer constant `|k| ≤ 1024`
 //!   becomes `powi(x, k)` (repeated multiplication; can differ from `powf`
 //!   by a few ulps; same domain).
@@ -74,6 +76,24 @@
 //! first node in graph order whose value is non-finite. Both evaluators
 //! give bit-identical values and identical errors.
 //!
+//! # API at a glance
+//! * build: [`Graph::new`], [`Graph::constant`], [`Graph::var`],
+//!   [`Graph::param`], one method per op ([`Graph::add`], [`Graph::sqrt`],
+//!   [`Graph::powi`], …), [`Graph::apply`]`(op, &args)` with
+//!   [`Op::function_by_name`] for front ends, [`Graph::insert`] (raw),
+//!   helpers [`Graph::sum`], [`Graph::norm2`], [`Graph::smooth_norm`],
+//!   [`Graph::smooth_abs`] / `smooth_min` / `smooth_max` / `smooth_sign`;
+//! * inspect: [`Graph::node`], [`Graph::var_deps`], [`Graph::param_deps`],
+//!   [`Graph::reachable`], [`Graph::non_smooth_ops`], [`Graph::display`];
+//! * rewrite: [`Graph::substitute`] (bind or rename leaves),
+//!   [`Graph::copy_from`] (copy / compact into another graph);
+//! * differentiate: [`Graph::diff`], [`Graph::gradient`],
+//!   [`Graph::jacobian`], [`Graph::hessian_lagrangian`];
+//! * evaluate: [`Graph::eval`], [`Graph::eval_many`] (any [`Scalar`]),
+//!   [`Tape::compile`] + [`Tape::eval`] with a [`Workspace`];
+//! * emit: [`Op::rust_form`], [`Op::domain_checks`], [`HELPERS_SOURCE`],
+//!   [`Tape::instruction_nodes`] / [`Graph::reachable`] for the order.
+//!
 //! # Example
 //! ```
 //! use tgx_sym::{Graph, Tape, Workspace};
@@ -87,10 +107,11 @@
 //! let tape = Tape::compile(&g, &jac);
 //! let mut ws = Workspace::new();
 //! let mut out = [0.0; 2];
-//! tape.eval(&mut ws, &[4.0, 3.0], &[1.0], &mut out).unwrap();
-//! assert!((out[0] - 0.6).abs() < 1e-15 && (out[1] - 0.6).abs() < 1e-15);
+//! tape.eval(&mut ws, &[5.0, 3.0], &[1.0], &mut out).unwrap(); // ∂r/∂x0, ∂r/∂x1 at r = 5
+//! assert!((out[0] - 0.8).abs() < 1e-15 && (out[1] - 0.6).abs() < 1e-15);
 //! ```
 
+mod batch;
 mod diff;
 mod display;
 mod error;
@@ -109,6 +130,7 @@ pub mod helpers;
 /// emitted functions agree with the tape bit for bit.
 pub const HELPERS_SOURCE: &str = include_str!("helpers.rs");
 
+pub use batch::{Batch, BatchError, BatchWorkspace, LANES};
 pub use display::{fmt_const, DefaultNames, DisplayExpr, Names, DEFAULT_BUDGET};
 pub use error::{EvalError, GraphError, Leaf};
 pub use graph::{Const, ExprId, Graph, Node};

@@ -296,21 +296,16 @@ impl Op {
     /// evaluators report non-finite outputs separately).
     #[inline(always)]
     pub fn eval_checked<S: Scalar>(self, a: S, b: S) -> Result<S, DomainKind> {
-        match self {
+        // One match (one jump) per op: this is the tape's inner loop.
+        Ok(match self {
+            Op::Add => a + b,
+            Op::Sub => a - b,
+            Op::Mul => a * b,
             Op::Div => {
                 if b.value() == 0.0 {
                     return Err(DomainKind::DivisionByZero);
                 }
-            }
-            Op::Sqrt => {
-                if a.value() < 0.0 {
-                    return Err(DomainKind::SqrtOfNegative);
-                }
-            }
-            Op::Log => {
-                if a.value() <= 0.0 {
-                    return Err(DomainKind::LogOfNonPositive);
-                }
+                a / b
             }
             Op::Pow => {
                 let (x, e) = (a.value(), b.value());
@@ -320,16 +315,27 @@ impl Op {
                 if x == 0.0 && e < 0.0 {
                     return Err(DomainKind::ZeroToNegativePower);
                 }
+                a.powf(b)
             }
             Op::Powi(n) => {
                 if n < 0 && a.value() == 0.0 {
                     return Err(DomainKind::ZeroToNegativePower);
                 }
+                a.powi(n)
             }
-            Op::Add
-            | Op::Sub
-            | Op::Mul
-            | Op::Atan2
+            Op::Sqrt => {
+                if a.value() < 0.0 {
+                    return Err(DomainKind::SqrtOfNegative);
+                }
+                a.sqrt()
+            }
+            Op::Log => {
+                if a.value() <= 0.0 {
+                    return Err(DomainKind::LogOfNonPositive);
+                }
+                a.ln()
+            }
+            Op::Atan2
             | Op::Min
             | Op::Max
             | Op::Neg
@@ -342,21 +348,29 @@ impl Op {
             | Op::Abs
             | Op::Sign
             | Op::Sigmoid
-            | Op::Softplus => {}
-        }
-        Ok(self.eval(a, b))
+            | Op::Softplus => self.eval(a, b),
+        })
     }
 
-    /// The domain condition an emitter must check, as text on `a`, `b`
-    /// (`None`: defined everywhere).
-    pub fn domain_condition(self) -> Option<&'static str> {
+    /// The domain checks of the op, exactly as [`Op::eval_checked`] does
+    /// them, for an emitter: each entry is a Rust boolean expression over
+    /// the `f64` operands `a` and `b` that is **true when the argument is
+    /// outside the domain**, and the error kind to report. Empty: defined
+    /// everywhere.
+    pub fn domain_checks(self) -> &'static [(&'static str, DomainKind)] {
         match self {
-            Op::Div => Some("b != 0"),
-            Op::Sqrt => Some("a >= 0"),
-            Op::Log => Some("a > 0"),
-            Op::Pow => Some("!(a < 0 && b is not an integer) && !(a == 0 && b < 0)"),
-            Op::Powi(n) if n < 0 => Some("a != 0"),
-            _ => None,
+            Op::Div => &[("b == 0.0", DomainKind::DivisionByZero)],
+            Op::Sqrt => &[("a < 0.0", DomainKind::SqrtOfNegative)],
+            Op::Log => &[("a <= 0.0", DomainKind::LogOfNonPositive)],
+            Op::Pow => &[
+                (
+                    "a < 0.0 && b.fract() != 0.0 && b.is_finite()",
+                    DomainKind::NegativeBaseNonIntegerPower,
+                ),
+                ("a == 0.0 && b < 0.0", DomainKind::ZeroToNegativePower),
+            ],
+            Op::Powi(n) if n < 0 => &[("a == 0.0", DomainKind::ZeroToNegativePower)],
+            _ => &[],
         }
     }
 
@@ -365,7 +379,14 @@ impl Op {
     /// ops whose derivative mentions their result (exp, sqrt, tanh, …).
     /// `None` means identically zero (the term is dropped, which keeps
     /// sparsity exact; `sign`'s derivative is taken as 0 everywhere).
-    pub fn partial(self, g: &mut Graph, a: ExprId, b: ExprId, value: ExprId, arg: usize) -> Option<ExprId> {
+    pub fn partial(
+        self,
+        g: &mut Graph,
+        a: ExprId,
+        b: ExprId,
+        value: ExprId,
+        arg: usize,
+    ) -> Option<ExprId> {
         let one = |g: &mut Graph| g.constant(1.0);
         Some(match (self, arg) {
             (Op::Add, _) => one(g),

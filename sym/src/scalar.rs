@@ -192,10 +192,13 @@ impl<T: Scalar> Dual<T> {
     /// `f(re) + f'(re)·eps·ε`.
     #[inline]
     fn chain(self, f: T, df: T) -> Self {
-        Dual {
-            re: f,
-            eps: df * self.eps,
-        }
+        // A constant stays a constant even where f' is infinite (no 0·inf).
+        let eps = if self.eps.is_zero() {
+            self.eps
+        } else {
+            df * self.eps
+        };
+        Dual { re: f, eps }
     }
 }
 

@@ -19,11 +19,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 static NEXT_TAPE_ID: AtomicU64 = AtomicU64::new(1);
 
 #[derive(Clone, Copy, Debug)]
-struct Instr {
-    op: Op,
-    dst: u32,
-    a: u32,
-    b: u32,
+pub(crate) struct Instr {
+    pub(crate) op: Op,
+    pub(crate) dst: u32,
+    pub(crate) a: u32,
+    pub(crate) b: u32,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -201,6 +201,27 @@ impl Tape {
     pub fn params_len(&self) -> usize {
         self.params_len
     }
+    pub(crate) fn id(&self) -> u64 {
+        self.id
+    }
+    pub(crate) fn instructions(&self) -> &[Instr] {
+        &self.instrs
+    }
+    pub(crate) fn constants(&self) -> &[(u32, f64)] {
+        &self.consts
+    }
+    /// `(slot, register)` of each Var load.
+    pub(crate) fn var_loads(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.var_loads.iter().map(|l| (l.slot, l.reg))
+    }
+    /// `(slot, register)` of each Param load.
+    pub(crate) fn param_loads(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.param_loads.iter().map(|l| (l.slot, l.reg))
+    }
+    pub(crate) fn output_registers(&self) -> &[u32] {
+        &self.outputs
+    }
+
     /// The graph node computed by each instruction, in order.
     pub fn instruction_nodes(&self) -> &[ExprId] {
         &self.instr_nodes
@@ -252,13 +273,29 @@ impl Tape {
         for l in &self.param_loads {
             r[l.reg as usize] = params[l.slot as usize];
         }
+        assert!(r.len() == self.nregs);
         for (k, ins) in self.instrs.iter().enumerate() {
-            let x = r[ins.a as usize];
-            let y = r[ins.b as usize];
-            match ins.op.eval_checked(x, y) {
-                Ok(v) => r[ins.dst as usize] = v,
-                Err(kind) => return Err(self.domain_error(k, kind, x, y)),
-            }
+            // SAFETY: `compile` only emits register numbers < `nregs`, and
+            // `prepare` sized `r` to exactly `nregs` (asserted above).
+            let (x, y) = unsafe {
+                (
+                    *r.get_unchecked(ins.a as usize),
+                    *r.get_unchecked(ins.b as usize),
+                )
+            };
+            let v = match ins.op {
+                // the common unchecked ops first, without the Result
+                Op::Add => x + y,
+                Op::Sub => x - y,
+                Op::Mul => x * y,
+                Op::Neg => -x,
+                op => match op.eval_checked(x, y) {
+                    Ok(v) => v,
+                    Err(kind) => return Err(self.domain_error(k, kind, x, y)),
+                },
+            };
+            // SAFETY: as above.
+            unsafe { *r.get_unchecked_mut(ins.dst as usize) = v };
         }
         let mut finite = true;
         for (o, &reg) in out.iter_mut().zip(&self.outputs) {
@@ -274,7 +311,13 @@ impl Tape {
     }
 
     #[cold]
-    fn domain_error<S: Scalar>(&self, k: usize, kind: crate::op::DomainKind, x: S, y: S) -> EvalError {
+    fn domain_error<S: Scalar>(
+        &self,
+        k: usize,
+        kind: crate::op::DomainKind,
+        x: S,
+        y: S,
+    ) -> EvalError {
         let ins = self.instrs[k];
         EvalError::Domain {
             op: ins.op,
@@ -314,7 +357,12 @@ impl Tape {
 
     /// Slow path: replay with a finiteness check after every step.
     #[cold]
-    fn find_non_finite<S: Scalar>(&self, ws: &mut Workspace<S>, vars: &[S], params: &[S]) -> EvalError {
+    fn find_non_finite<S: Scalar>(
+        &self,
+        ws: &mut Workspace<S>,
+        vars: &[S],
+        params: &[S],
+    ) -> EvalError {
         let r = &mut ws.regs[..];
         for l in &self.var_loads {
             r[l.reg as usize] = vars[l.slot as usize];
@@ -415,7 +463,11 @@ impl fmt::Display for Tape {
             if ins.op.arity() == 1 {
                 writeln!(f, "r{} = {}(r{})  ; {node}", ins.dst, ins.op, ins.a)?;
             } else {
-                writeln!(f, "r{} = {}(r{}, r{})  ; {node}", ins.dst, ins.op, ins.a, ins.b)?;
+                writeln!(
+                    f,
+                    "r{} = {}(r{}, r{})  ; {node}",
+                    ins.dst, ins.op, ins.a, ins.b
+                )?;
             }
         }
         let outs: Vec<String> = self.outputs.iter().map(|o| format!("r{o}")).collect();

@@ -69,7 +69,7 @@ impl Validation for DoubleIntegrator {
             literature: 2.0,
             sign: 1.0,
             mesh: 100,
-            trapezoidal: 2.0002,
+            trapezoidal: 2.000200111,
             converged: 2.0,
             expect: Expect::Optimal,
         }
@@ -155,7 +155,7 @@ impl Validation for Brachistochrone {
             literature: 0.8247591,
             sign: 1.0,
             mesh: 100,
-            trapezoidal: 0.8247641,
+            trapezoidal: 0.824764068,
             converged: 0.82475914,
             expect: Expect::Optimal,
         }
@@ -227,7 +227,7 @@ impl Validation for BrysonDenham {
             literature: 4.0 / (9.0 * self.l),
             sign: 1.0,
             mesh: 100,
-            trapezoidal: 4.0035,
+            trapezoidal: 4.00352636,
             converged: 4.0,
             expect: Expect::Optimal,
         }

@@ -130,7 +130,7 @@ impl Validation for Goddard {
             literature: 1.01283,
             sign: -1.0,
             mesh: 400,
-            trapezoidal: 1.0128352,
+            trapezoidal: 1.012835221,
             converged: 1.01283,
             expect: Expect::Optimal,
         }
@@ -240,7 +240,7 @@ impl Validation for Robot {
             literature: 9.14138,
             sign: 1.0,
             mesh: 200,
-            trapezoidal: 9.141397,
+            trapezoidal: 9.141396951,
             converged: 9.1409,
             expect: Expect::Optimal,
         }
@@ -304,14 +304,16 @@ impl Validation for Steering {
     const NAME: &'static str = "steering";
     /// COPS: `tf = 1`, `x2 = 5τ`, `x3 = 45τ`, others and `u` zero.
     fn guess(&self) -> InitialGuess {
-        InitialGuess::single(1.0, |tau| (vec![0.0, 5.0 * tau, 45.0 * tau, 0.0], vec![0.0]))
+        InitialGuess::single(1.0, |tau| {
+            (vec![0.0, 5.0 * tau, 45.0 * tau, 0.0], vec![0.0])
+        })
     }
     fn reference(&self) -> Reference {
         Reference {
             literature: 0.554577,
             sign: 1.0,
             mesh: 200,
-            trapezoidal: 0.55457702,
+            trapezoidal: 0.5545770161,
             converged: 0.5545709,
             expect: Expect::Optimal,
         }
@@ -441,7 +443,7 @@ impl Validation for Glider {
             literature: 1255.05,
             sign: -1.0,
             mesh: 100,
-            trapezoidal: 1255.0586,
+            trapezoidal: 1255.058601,
             converged: 1247.98,
             expect: Expect::Optimal,
         }
@@ -503,7 +505,7 @@ impl Validation for Catalyst {
             literature: -0.0480556,
             sign: 1.0,
             mesh: 100,
-            trapezoidal: -0.048069,
+            trapezoidal: -0.04806935919,
             converged: -0.0480560,
             expect: Expect::Optimal,
         }

@@ -44,7 +44,9 @@ pub struct Reference {
     /// Number of mesh intervals of the literature (COPS) value, if it is a
     /// discretised one; otherwise the mesh the trapezoidal value below is for.
     pub mesh: usize,
-    /// Trapezoidal value at `mesh` intervals (CasADi + IPOPT, literature sense).
+    /// Trapezoidal value at `mesh` intervals, literature sense, from the same
+    /// transcription in CasADi 3.8.2 + IPOPT 3.14 (tol 1e-8,
+    /// `bench/casadi_ocp.py`).
     pub trapezoidal: f64,
     /// The converged (fine mesh / Hermite–Simpson) value, literature sense.
     pub converged: f64,

@@ -91,7 +91,7 @@ impl Validation for Inconsistent {
             literature: 2.0,
             sign: 1.0,
             mesh: 100,
-            trapezoidal: 2.0002,
+            trapezoidal: 2.000200111,
             converged: 2.0,
             expect: Expect::Optimal,
         }

@@ -1,0 +1,335 @@
+//! Checks that need the data: city disjointness and cities inside forbidden
+//! sets, with the exact tests of [`crate::geom`] at a fixed time (`t0`).
+//!
+//! Members are compared with a sort-and-sweep over their bounding boxes, so
+//! a 50 000-city instance costs `O(N log N)` plus the pairs whose boxes meet.
+
+use crate::diag::Diagnostic;
+use crate::geom::{self, Inside, Relation, Shape};
+use crate::ir::*;
+use crate::lower::rebuild;
+use crate::span::Span;
+use tgx_sym::Node;
+
+/// Report at most this many overlapping pairs individually.
+const MAX_REPORTED: usize = 10;
+
+struct Member {
+    set: SetId,
+    value: i64,
+    shape: Shape,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    window: Option<(f64, f64)>,
+}
+
+/// Geometry diagnostics (E0114, E0115, W0150, W0151) for a complete instance.
+pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    let mut g = m.graph.clone();
+    let t0 = match &m.time.t0 {
+        TimeEnd::Fixed(k) => inst
+            .params(&k.params, &[])
+            .and_then(|p| g.eval(k.expr, &[], &p).ok())
+            .unwrap_or(0.0),
+        TimeEnd::Free { .. } => 0.0,
+    };
+    // canonical coordinates: labels replaced by an explicit connexion
+    let canon = |g: &mut Graph, e: ExprId| -> ExprId {
+        match &m.label.connexion {
+            Connexion::Explicit(hs) if hs.iter().all(|h| h.params.is_empty()) => {
+                let nv = m.layout.nv() as u32;
+                let hs: Vec<ExprId> = hs.iter().map(|h| h.expr).collect();
+                rebuild(g, e, |_, n| match n {
+                    Node::Var(s) if *s >= nv => hs.get((*s - nv) as usize).copied(),
+                    _ => None,
+                })
+            }
+            _ => e,
+        }
+    };
+    let mut groups: Vec<(Vec<ExprId>, Vec<Member>, Vec<Member>)> = Vec::new();
+    let mut loop_values = vec![0i64; m.loops.len()];
+    let mut vars = vec![0.0; m.layout.n_slots()];
+    if let Some(v) = vars.get_mut(m.layout.time() as usize) {
+        *v = t0;
+    }
+    for (sid, s) in m.sets.iter().enumerate() {
+        if s.role == Role::Region {
+            continue;
+        }
+        let span = set_spans.get(sid).copied().unwrap_or(s.span);
+        let coords: Vec<ExprId> = s.coords.iter().map(|&c| canon(&mut g, c)).collect();
+        let (lo, hi) = match s.index {
+            Some(l) => (inst.size_expr(m.loops[l].lo), inst.size_expr(m.loops[l].hi)),
+            None => (0, 0),
+        };
+        let mut unknown = false;
+        let mut members = Vec::new();
+        for v in lo..=hi {
+            if let Some(l) = s.index {
+                loop_values[l] = v;
+            }
+            let Some(params) = inst.params(&s.params, &loop_values) else {
+                continue;
+            };
+            let ev = |e: &ExprId| g.eval(*e, &vars, &params).ok();
+            let shape = match to_shape(&s.shape, &ev) {
+                Some(Ok(sh)) => sh,
+                Some(Err(msg)) => {
+                    out.push(
+                        Diagnostic::error(
+                            "E0116",
+                            format!("invalid shape for {}: {msg}", member_name(m, sid, v)),
+                            span,
+                            "with this data",
+                        )
+                        .with_note(format!("evaluated at t = {}", fmt_num(t0))),
+                    );
+                    continue;
+                }
+                None => {
+                    unknown = true;
+                    break;
+                }
+            };
+            let window = s.window.and_then(|(a, b)| Some((ev(&a)?, ev(&b)?)));
+            let (blo, bhi) = bbox(&shape);
+            members.push(Member {
+                set: sid,
+                value: v,
+                shape,
+                lo: blo,
+                hi: bhi,
+                window,
+            });
+        }
+        if unknown && s.role == Role::City {
+            out.push(
+                Diagnostic::warning(
+                    "W0150",
+                    format!("cannot prove that the cities of `{}` are disjoint", s.name),
+                    span,
+                    "shape not checked",
+                )
+                .with_note("disjointness is proven for disks, balls, ellipses and boxes; the paper requires disjoint cities"),
+            );
+            continue;
+        }
+        if s.moving && s.role == Role::City {
+            out.push(Diagnostic::warning(
+                "W0150",
+                format!(
+                    "`{}` moves with time: disjointness is checked at t = {} only",
+                    s.name,
+                    fmt_num(t0)
+                ),
+                span,
+                "moving set",
+            ));
+        }
+        let gi = match groups.iter().position(|(c, _, _)| *c == coords) {
+            Some(k) => k,
+            None => {
+                groups.push((coords, Vec::new(), Vec::new()));
+                groups.len() - 1
+            }
+        };
+        match s.role {
+            Role::City => groups[gi].1.extend(members),
+            _ => groups[gi].2.extend(members),
+        }
+    }
+    let city_groups = groups.iter().filter(|(_, c, _)| !c.is_empty()).count();
+    if city_groups > 1 {
+        if let Some(s) = m.sets.iter().position(|s| s.role == Role::City) {
+            out.push(Diagnostic::warning(
+                "W0150",
+                "cannot prove that cities on different coordinates are disjoint",
+                set_spans.get(s).copied().unwrap_or_default(),
+                "cities use different `on` coordinates",
+            ));
+        }
+    }
+    for (_, cities, forbids) in &mut groups {
+        pairwise(m, cities, set_spans, &mut out);
+        containment(m, cities, forbids, set_spans, &mut out);
+    }
+    out
+}
+
+fn member_name(m: &Model, sid: SetId, v: i64) -> String {
+    let s = &m.sets[sid];
+    if s.index.is_some() {
+        format!("{}[{v}]", s.name)
+    } else {
+        s.name.clone()
+    }
+}
+
+fn describe(s: &Shape) -> String {
+    let v = |x: &[f64]| {
+        let p: Vec<String> = x.iter().map(|a| fmt_num(*a)).collect();
+        format!("({})", p.join(", "))
+    };
+    match s {
+        Shape::Ball { center, radius } => format!("disk({}, {})", v(center), fmt_num(*radius)),
+        Shape::Ellipsoid { center, .. } => format!("ellipse centred at {}", v(center)),
+        Shape::Box { lo, hi } => format!("box({}, {})", v(lo), v(hi)),
+    }
+}
+
+fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diagnostic>) {
+    cities.sort_by(|a, b| a.lo.first().unwrap_or(&0.0).total_cmp(b.lo.first().unwrap_or(&0.0)));
+    let mut reported = 0usize;
+    let mut extra = 0usize;
+    let mut touching = 0usize;
+    for i in 0..cities.len() {
+        for j in i + 1..cities.len() {
+            let (a, b) = (&cities[i], &cities[j]);
+            if b.lo.first() > a.hi.first().map(|h| h + geom::TOL * (1.0 + h.abs())).as_ref() {
+                break;
+            }
+            if !boxes_meet(a, b) {
+                continue;
+            }
+            if let (Some((a0, a1)), Some((b0, b1))) = (a.window, b.window) {
+                if a1 < b0 || b1 < a0 {
+                    continue; // disjoint time windows: the augmented sets are disjoint
+                }
+            }
+            match geom::relation(&a.shape, &b.shape) {
+                Relation::Disjoint => {}
+                Relation::Overlap => {
+                    if reported >= MAX_REPORTED {
+                        extra += 1;
+                        continue;
+                    }
+                    reported += 1;
+                    let (na, nb) = (member_name(m, a.set, a.value), member_name(m, b.set, b.value));
+                    let mut d = Diagnostic::error(
+                        "E0114",
+                        format!("cities {na} and {nb} overlap"),
+                        spans.get(a.set).copied().unwrap_or_default(),
+                        "overlapping cities",
+                    )
+                    .with_note(format!("{na} = {}, {nb} = {}", describe(&a.shape), describe(&b.shape)))
+                    .with_help("the T-graph formulation needs disjoint cities: shrink or move one of them");
+                    if a.set != b.set {
+                        d = d.with_secondary(spans.get(b.set).copied().unwrap_or_default(), "the other city");
+                    }
+                    out.push(d);
+                }
+                Relation::Touching => {
+                    touching += 1;
+                    if touching <= MAX_REPORTED {
+                        let (na, nb) = (member_name(m, a.set, a.value), member_name(m, b.set, b.value));
+                        out.push(
+                            Diagnostic::warning(
+                                "W0151",
+                                format!("cities {na} and {nb} touch"),
+                                spans.get(a.set).copied().unwrap_or_default(),
+                                "cities meet on their boundaries",
+                            )
+                            .with_note(format!("{na} = {}, {nb} = {}", describe(&a.shape), describe(&b.shape))),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    if extra > 0 {
+        if let Some(last) = out.iter_mut().rev().find(|d| d.code == "E0114") {
+            last.notes.push(format!("{extra} more overlapping pairs are not shown"));
+        }
+    }
+}
+
+fn boxes_meet(a: &Member, b: &Member) -> bool {
+    (0..a.lo.len()).all(|k| {
+        let tol = geom::TOL * (1.0 + a.hi[k].abs().max(b.hi[k].abs()));
+        a.lo[k] <= b.hi[k] + tol && b.lo[k] <= a.hi[k] + tol
+    })
+}
+
+fn containment(m: &Model, cities: &[Member], forbids: &[Member], spans: &[Span], out: &mut Vec<Diagnostic>) {
+    let mut reported = 0usize;
+    let mut pairs = 0usize;
+    for c in cities {
+        for f in forbids {
+            pairs += 1;
+            if pairs > 10_000_000 || reported >= MAX_REPORTED {
+                return;
+            }
+            let inside_box = (0..c.lo.len()).all(|k| f.lo[k] <= c.lo[k] + 1e-9 && c.hi[k] <= f.hi[k] + 1e-9);
+            if !inside_box {
+                continue;
+            }
+            if let (Some((a0, a1)), Some((b0, b1))) = (c.window, f.window) {
+                if !(b0 <= a0 && a1 <= b1) {
+                    continue;
+                }
+            }
+            if geom::inside(&c.shape, &f.shape) == Inside::Yes {
+                reported += 1;
+                let (nc, nf) = (member_name(m, c.set, c.value), member_name(m, f.set, f.value));
+                out.push(
+                    Diagnostic::error(
+                        "E0115",
+                        format!("city {nc} lies entirely inside the forbidden set {nf}"),
+                        spans.get(c.set).copied().unwrap_or_default(),
+                        "this city cannot be visited",
+                    )
+                    .with_secondary(spans.get(f.set).copied().unwrap_or_default(), "the forbidden set")
+                    .with_note(format!("{nc} = {}, {nf} = {}", describe(&c.shape), describe(&f.shape))),
+                );
+            }
+        }
+    }
+}
+
+/// Numeric shape from IR shape (`None` when the kind is not analysable).
+fn to_shape(s: &SetShape, ev: &dyn Fn(&ExprId) -> Option<f64>) -> Option<Result<Shape, String>> {
+    let vec = |xs: &[ExprId]| -> Option<Vec<f64>> { xs.iter().map(ev).collect() };
+    let sh = match s {
+        SetShape::Ball { center, radius } => Shape::Ball {
+            center: vec(center)?,
+            radius: ev(radius)?,
+        },
+        SetShape::Ellipse { center, axes, angle } => {
+            let c = vec(center)?;
+            let a = vec(axes)?;
+            if a.iter().any(|x| *x <= 0.0) {
+                return Some(Err(format!("ellipse axes must be positive, got {a:?}")));
+            }
+            match (angle, c.len()) {
+                (Some(an), 2) => Shape::ellipse([c[0], c[1]], a[0], a[1], ev(an)?),
+                _ => Shape::axis_ellipsoid(c, &a),
+            }
+        }
+        SetShape::Box { lo, hi } => Shape::Box {
+            lo: vec(lo)?,
+            hi: vec(hi)?,
+        },
+        _ => return None,
+    };
+    Some(sh.validate().map(|_| sh))
+}
+
+fn bbox(s: &Shape) -> (Vec<f64>, Vec<f64>) {
+    match s {
+        Shape::Ball { center, radius } => (
+            center.iter().map(|c| c - radius).collect(),
+            center.iter().map(|c| c + radius).collect(),
+        ),
+        Shape::Ellipsoid { center, sigma } => {
+            let n = center.len();
+            let h: Vec<f64> = (0..n).map(|k| sigma[k * n + k].sqrt()).collect();
+            (
+                center.iter().zip(&h).map(|(c, h)| c - h).collect(),
+                center.iter().zip(&h).map(|(c, h)| c + h).collect(),
+            )
+        }
+        Shape::Box { lo, hi } => (lo.clone(), hi.clone()),
+    }
+}
