@@ -66,7 +66,11 @@ fn every_ok_model_parses_snapshot() {
         let name = f.file_stem().unwrap().to_string_lossy().to_string();
         let file = parse_ok(&src, &name);
         assert_eq!(file.name.name, name, "problem name should match the file name");
-        insta::assert_snapshot!(format!("ast_{name}"), ast::dump(&file));
+        // Snapshots for the catalog; other ok models (added with semantic
+        // tests) only have to parse.
+        if CATALOG.contains(&name.as_str()) {
+            insta::assert_snapshot!(format!("ast_{name}"), ast::dump(&file));
+        }
     }
 }
 

@@ -278,8 +278,17 @@ pub(crate) fn interpolate(ps: &PhaseSolution, t: f64) -> (Vec<f64>, Vec<f64>) {
     match ps.scheme {
         Scheme::Trapezoidal => {
             let th = (t - ta) / h;
+            // States: the quadratic consistent with the trapezoidal rule
+            // (x' linear between the node derivatives), so integrating the
+            // interpolated controls reproduces it.
+            let dt = t - ta;
             for i in 0..nx {
-                x[i] = (1.0 - th) * ps.x[a][i] + th * ps.x[b][i];
+                x[i] = match (ps.xdot.get(a), ps.xdot.get(b)) {
+                    (Some(fa), Some(fb)) if fa.len() == nx && fb.len() == nx => {
+                        ps.x[a][i] + fa[i] * dt + (fb[i] - fa[i]) * dt * dt / (2.0 * h)
+                    }
+                    _ => (1.0 - th) * ps.x[a][i] + th * ps.x[b][i],
+                };
             }
             for i in 0..nu {
                 u[i] = (1.0 - th) * ps.u[a][i] + th * ps.u[b][i];

@@ -59,6 +59,8 @@ pub mod model;
 pub mod problems;
 pub mod tgraph;
 pub mod verify;
+pub mod kernel_ad;
+pub mod strategy;
 
 mod colloc;
 mod nlp;

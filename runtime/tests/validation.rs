@@ -130,8 +130,8 @@ fn cops_values_match_trapezoidal_references() {
         if c.reference.expect != Expect::Optimal {
             continue;
         }
-        let rel = (c.reference.literature - c.reference.trapezoidal).abs()
-            / c.reference.literature.abs();
+        let rel =
+            (c.reference.literature - c.reference.trapezoidal).abs() / c.reference.literature.abs();
         assert!(rel < 1e-3, "{}: {rel:e}", c.name);
     }
 }
@@ -218,7 +218,11 @@ fn inconsistent_first_linearisation_recovers() {
     trapezoidal_reproduces_casadi("inconsistent");
     let c = case("inconsistent");
     let sol = run(&c, Scheme::Trapezoidal, 100);
-    assert!((sol.statics[0] - 1.0).abs() < 1e-6, "p = {}", sol.statics[0]);
+    assert!(
+        (sol.statics[0] - 1.0).abs() < 1e-6,
+        "p = {}",
+        sol.statics[0]
+    );
 }
 
 #[test]
@@ -232,8 +236,17 @@ fn infeasible_ends_locally_infeasible() {
     let c = case("infeasible");
     assert_eq!(c.reference.expect, Expect::LocallyInfeasible);
     let sol = run(&c, Scheme::Trapezoidal, 100);
-    assert_eq!(sol.status, Status::LocallyInfeasible, "J = {}", sol.objective);
-    assert!(sol.residuals.primal > 1e-3, "primal {}", sol.residuals.primal);
+    assert_eq!(
+        sol.status,
+        Status::LocallyInfeasible,
+        "J = {}",
+        sol.objective
+    );
+    assert!(
+        sol.residuals.primal > 1e-3,
+        "primal {}",
+        sol.residuals.primal
+    );
 }
 
 #[test]

@@ -181,6 +181,12 @@ fn run_block(t: &Tape, r: &mut [[f64; LANES]]) -> bool {
             Op::Sub => lanes!(ins, |x, y| x - y),
             Op::Mul => lanes!(ins, |x, y| x * y),
             Op::Neg => lanes!(ins, |x, _y| -x),
+            Op::Powi(n) => {
+                if n < 0 && r[ins.a as usize].contains(&0.0) {
+                    return false;
+                }
+                lanes!(ins, |x, _y| x.powi(n))
+            }
             Op::Div => {
                 if r[ins.b as usize].contains(&0.0) {
                     return false;

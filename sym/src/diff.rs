@@ -86,9 +86,21 @@ impl Graph {
                 multipliers: multipliers.len(),
             });
         }
+        // One pass: which nodes depend on a wrt variable.
+        let top = multipliers.iter().map(|m| m.index() + 1).max().unwrap_or(0);
+        let mut dep = vec![false; top];
+        for i in 0..top {
+            dep[i] = match self.nodes()[i] {
+                Node::Var(s) => wrt.contains(&s),
+                Node::Const(_) | Node::Param(_) => false,
+                Node::Unary(_, a) => dep[a.index()],
+                Node::Binary(_, a, b) => dep[a.index()] || dep[b.index()],
+            };
+        }
         for (index, &m) in multipliers.iter().enumerate() {
-            let deps = self.var_deps(m);
-            if let Some(&slot) = deps.iter().find(|s| wrt.contains(s)) {
+            if dep[m.index()] {
+                let deps = self.var_deps(m);
+                let slot = deps.into_iter().find(|s| wrt.contains(s)).unwrap_or(0);
                 return Err(GraphError::MultiplierDependsOnWrt { index, slot });
             }
         }

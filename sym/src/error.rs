@@ -40,8 +40,7 @@ pub enum EvalError {
     },
     /// An output was not finite; this is the first node (in evaluation
     /// order) whose value is not finite, e.g. an `exp` that overflowed.
-    #[error("non-finite value {value} from `{}` applied to {} (node {node})",
-        op.map_or("constant".to_string(), |o| o.to_string()), fmt_args(args))]
+    #[error("{}", fmt_non_finite(*op, args, *value, *node))]
     NonFinite {
         /// The op (`None`: a non-finite constant).
         op: Option<Op>,
@@ -76,6 +75,16 @@ pub enum EvalError {
         /// Length given.
         got: usize,
     },
+}
+
+fn fmt_non_finite(op: Option<Op>, args: &[f64], value: f64, node: ExprId) -> String {
+    match op {
+        Some(op) => format!(
+            "non-finite value {value} from `{op}` applied to {} (node {node})",
+            fmt_args(args)
+        ),
+        None => format!("non-finite constant {value} (node {node})"),
+    }
 }
 
 fn fmt_args(args: &[f64]) -> String {

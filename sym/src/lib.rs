@@ -90,7 +90,9 @@
 //! * differentiate: [`Graph::diff`], [`Graph::gradient`],
 //!   [`Graph::jacobian`], [`Graph::hessian_lagrangian`];
 //! * evaluate: [`Graph::eval`], [`Graph::eval_many`] (any [`Scalar`]),
-//!   [`Tape::compile`] + [`Tape::eval`] with a [`Workspace`];
+//!   [`Tape::compile`] + [`Tape::eval`] with a [`Workspace`], or
+//!   [`Tape::eval_batch`] over many points (collocation nodes, cities) with a
+//!   [`BatchWorkspace`] — [`LANES`] points per dispatch, same bits;
 //! * emit: [`Op::rust_form`], [`Op::domain_checks`], [`HELPERS_SOURCE`],
 //!   [`Tape::instruction_nodes`] / [`Graph::reachable`] for the order.
 //!

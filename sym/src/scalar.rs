@@ -202,6 +202,18 @@ impl<T: Scalar> Dual<T> {
     }
 }
 
+/// `da·pa + db·pb`, skipping a term whose derivative part is zero (so a
+/// constant operand never produces `0·inf = NaN`).
+#[inline]
+fn lin<T: Scalar>(da: T, pa: T, db: T, pb: T) -> T {
+    match (da.is_zero(), db.is_zero()) {
+        (true, true) => da,
+        (false, true) => da * pa,
+        (true, false) => db * pb,
+        (false, false) => da * pa + db * pb,
+    }
+}
+
 impl<T: Scalar> Add for Dual<T> {
     type Output = Self;
     fn add(self, o: Self) -> Self {
@@ -217,14 +229,15 @@ impl<T: Scalar> Sub for Dual<T> {
 impl<T: Scalar> Mul for Dual<T> {
     type Output = Self;
     fn mul(self, o: Self) -> Self {
-        Dual::new(self.re * o.re, self.eps * o.re + self.re * o.eps)
+        Dual::new(self.re * o.re, lin(self.eps, o.re, o.eps, self.re))
     }
 }
 impl<T: Scalar> Div for Dual<T> {
     type Output = Self;
     fn div(self, o: Self) -> Self {
         let q = self.re / o.re;
-        Dual::new(q, (self.eps - q * o.eps) / o.re)
+        let one = T::from_f64(1.0);
+        Dual::new(q, lin(self.eps, one / o.re, o.eps, -(q / o.re)))
     }
 }
 impl<T: Scalar> Neg for Dual<T> {
@@ -275,7 +288,7 @@ impl<T: Scalar> Scalar for Dual<T> {
         let r2 = x.re * x.re + self.re * self.re;
         Dual::new(
             self.re.atan2(x.re),
-            (x.re * self.eps - self.re * x.eps) / r2,
+            lin(self.eps, x.re / r2, x.eps, -(self.re / r2)),
         )
     }
     fn tanh(self) -> Self {

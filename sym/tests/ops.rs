@@ -778,3 +778,93 @@ fn batch_evaluation_values_and_errors() {
     };
     t.eval_batch(&mut ws, e, &[], &[], &mut []).unwrap();
 }
+
+/// The derivatives of a small car model print as a person would write them.
+#[test]
+fn car_model_derivatives_print_cleanly() {
+    let mut g = Graph::new();
+    // x, y, θ, v, u
+    let (th, v, u) = (g.var(2), g.var(3), g.var(4));
+    let c = g.cos(th);
+    let s = g.sin(th);
+    let dx = g.mul(v, c);
+    let dy = g.mul(v, s);
+    let k = g.constant(0.1);
+    let v2 = g.powi(v, 2);
+    let drag = g.mul(k, v2);
+    let dv = g.sub(u, drag);
+    let f = [dx, dy, u, dv];
+    let (pat, jac) = g.jacobian(&f, &[0, 1, 2, 3, 4]);
+    let shown: Vec<String> = pat
+        .iter()
+        .zip(&jac)
+        .map(|((r, c), &e)| format!("J[{r},{c}] = {}", g.display(e)))
+        .collect();
+    assert_eq!(
+        shown,
+        [
+            "J[0,2] = -(x3*sin(x2))",
+            "J[0,3] = cos(x2)",
+            "J[1,2] = x3*cos(x2)",
+            "J[1,3] = sin(x2)",
+            "J[2,4] = 1",
+            "J[3,3] = -0.1*(2*x3)",
+            "J[3,4] = 1",
+        ]
+    );
+    let lam: Vec<ExprId> = (0..4).map(|i| g.param(i)).collect();
+    let (hp, hess) = g.hessian_lagrangian(&f, &lam, &[0, 1, 2, 3, 4]).unwrap();
+    let shown: Vec<String> = hp
+        .iter()
+        .zip(&hess)
+        .map(|((r, c), &e)| format!("H[{r},{c}] = {}", g.display(e)))
+        .collect();
+    // L = p0 v cos θ + p1 v sin θ + p2 u + p3 (u - 0.1 v²)
+    assert_eq!(
+        shown,
+        [
+            "H[2,2] = -(cos(x2)*(x3*p0)) - sin(x2)*(x3*p1)",
+            "H[3,2] = cos(x2)*p1 - sin(x2)*p0",
+            "H[3,3] = -(2*(0.1*p3))",
+        ]
+    );
+}
+
+#[test]
+fn degenerate_inputs_do_not_panic() {
+    let mut g = Graph::new();
+    let x = g.var(0);
+    let c = g.constant(2.5);
+    let (pat, vals) = g.jacobian(&[x, c], &[0, 7]);
+    assert_eq!(pat.iter().collect::<Vec<_>>(), vec![(0, 0)]);
+    assert_eq!(vals, vec![g.constant(1.0)]);
+    let (pat, vals) = g.jacobian(&[], &[0]);
+    assert_eq!((pat.nnz(), pat.nrows(), vals.len()), (0, 0, 0));
+    let (pat, _) = g.hessian_lagrangian(&[], &[], &[0, 1]).unwrap();
+    assert_eq!((pat.nnz(), pat.nrows()), (0, 2));
+    let (pat, _) = g.hessian_lagrangian(&[x], &[c], &[]).unwrap();
+    assert_eq!(pat.nnz(), 0);
+    assert!(g.gradient(x, &[]).is_empty());
+    let t = Tape::compile(&g, &[]);
+    assert!(t.is_empty());
+    t.eval(&mut Workspace::<f64>::new(), &[], &[], &mut [])
+        .unwrap();
+    let t = Tape::compile(&g, &[c, c, x]);
+    let mut out = [0.0; 3];
+    t.eval(&mut Workspace::new(), &[4.0], &[], &mut out)
+        .unwrap();
+    assert_eq!(out, [2.5, 2.5, 4.0]);
+    let inf = g.constant(f64::INFINITY);
+    let t = Tape::compile(&g, &[inf]);
+    let mut o = [0.0];
+    assert_eq!(
+        t.eval(&mut Workspace::new(), &[], &[], &mut o)
+            .unwrap_err()
+            .to_string(),
+        "non-finite constant inf (node %3)"
+    );
+    assert_eq!(
+        g.eval(inf, &[], &[]).unwrap_err().to_string(),
+        "non-finite constant inf (node %3)"
+    );
+}

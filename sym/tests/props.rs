@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{central_diff, close, close_fd, dual2_diff, dual_diff};
+use common::{central_diff, close, close_fd, dual2_diff, dual_diff, max_intermediate};
 use proptest::prelude::*;
 use tgx_sym::{Batch, BatchError, BatchWorkspace, Dual, EvalError, ExprId, Graph, Tape, Workspace};
 
@@ -231,9 +231,12 @@ proptest! {
             let du = dual_diff(&g, f, &x, &p, k).unwrap();
             prop_assert!(close(sym, du, 1e-9), "d/dx{} of {}: symbolic {} vs dual {}", k, g.display(f), sym, du);
             // Differences cannot resolve wildly oscillating functions
-            // (sin(x^6)…): compare only where f'' / f' is moderate.
+            // (sin(x^6)…) nor see through absorption (1e22 + x): compare
+            // only where f'/f, f''/f' and all intermediates are moderate.
             let curv = dual_diff(&g, d, &x, &p, k).unwrap_or(f64::INFINITY);
-            let smooth_enough = curv.abs() <= 1e3 * (1.0 + sym.abs());
+            let smooth_enough = curv.abs() <= 1e3 * (1.0 + sym.abs())
+                && sym.abs() <= 1e3 * (1.0 + f0.abs())
+                && max_intermediate(&g, f, &x, &p) <= 1e8;
             if let Some(fd) = central_diff(|z| g.eval(f, z, &p).ok(), &x, k).filter(|_| smooth_enough) {
                 prop_assert!(close_fd(sym, fd, 1e-6 * (1.0 + f0.abs())),
                     "d/dx{} of {}: symbolic {} vs central {:?}", k, g.display(f), sym, fd);
@@ -272,7 +275,10 @@ proptest! {
                 let gj0 = g.eval(gj, &x, &params);
                 prop_assume!(gj0.is_ok());
                 let curv = dual2_diff(&g, gj, &x, &params, k, k).unwrap_or(f64::INFINITY);
-                let smooth_enough = curv.abs() <= 1e3 * (1.0 + hv.abs());
+                let g0 = gj0.clone().unwrap_or(f64::INFINITY);
+                let smooth_enough = curv.abs() <= 1e3 * (1.0 + hv.abs())
+                    && hv.abs() <= 1e3 * (1.0 + g0.abs())
+                    && max_intermediate(&g, gj, &x, &params) <= 1e8;
                 if let Some(fd) = central_diff(|z| g.eval(gj, z, &params).ok(), &x, k).filter(|_| smooth_enough) {
                     prop_assert!(close_fd(hv, fd, 1e-6 * (1.0 + gj0.unwrap().abs())),
                         "H[{}][{}] {} vs central {:?}", j, k, hv, fd);

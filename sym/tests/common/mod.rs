@@ -69,3 +69,13 @@ pub fn dual2_diff(g: &Graph, f: ExprId, x: &[f64], p: &[f64], j: usize, k: usize
         .collect();
     g.eval_scalar(f, &xs, &ps).ok().map(|d| d.eps.eps)
 }
+
+/// Largest |value| of any node reachable from `f` at `(x, p)` (infinite on
+/// error): finite differences cannot see through `1e22 + small`.
+pub fn max_intermediate(g: &Graph, f: ExprId, x: &[f64], p: &[f64]) -> f64 {
+    let nodes = g.reachable(&[f]);
+    match g.eval_many(&nodes, x, p) {
+        Ok(vals) => vals.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        Err(_) => f64::INFINITY,
+    }
+}

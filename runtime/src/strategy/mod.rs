@@ -1,0 +1,378 @@
+//! Solve strategies: from a T-graph [`Problem`] to solved, exactly verified
+//! trajectories.
+//!
+//! * [`direct`] — the paper's single-phase formulation with smoothed
+//!   indicators, driven by [`solve_direct`]: a continuation of the smoothing
+//!   width, each stage warm-started from the previous one, then correction
+//!   re-solves that shift each functional by its measured exact shortfall
+//!   (SOLVING.md §3) until the exact verifier accepts the answer.
+//! * sequenced (visiting order + multi-phase dwell problem): not built yet.
+
+pub mod direct;
+
+use std::time::Duration;
+
+use crate::model::EvalError;
+use crate::tgraph::{FunctionalKind, Problem};
+use crate::verify::{verify, Report, SolutionTrajectory, Tolerances};
+use crate::{solve, Guess, Solution, SolveError, SolveOptions, Status};
+pub use direct::{DirectModel, Unsupported};
+
+/// Options of [`solve_direct`].
+#[derive(Clone, Debug)]
+pub struct DirectOptions {
+    /// Smoothing widths, in normalised set-function units, in order.
+    pub widths: Vec<f64>,
+    /// Maximum number of shortfall-correction re-solves after the last width.
+    pub corrections: usize,
+    /// Options of every stage (mesh, scheme, tolerances); `guess`,
+    /// `times_guess` and `statics_guess` are used by the first stage only.
+    pub solve: SolveOptions,
+    pub verify: Tolerances,
+}
+
+impl Default for DirectOptions {
+    fn default() -> Self {
+        DirectOptions {
+            widths: vec![0.5, 0.1, 0.02],
+            corrections: 3,
+            solve: SolveOptions::default(),
+            verify: Tolerances::default(),
+        }
+    }
+}
+
+/// One stage of a strategy, for logs and benchmarks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stage {
+    pub width: f64,
+    pub status: Status,
+    pub iterations: usize,
+    /// Objective of the smoothed problem.
+    pub objective: f64,
+    /// Exact objective of the verified trajectory.
+    pub exact_objective: f64,
+    pub verified: bool,
+    pub wall: Duration,
+}
+
+/// The result of a strategy: the last solution, its exact verification and
+/// the stages that led to it.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub solution: Solution,
+    pub report: Report,
+    pub stages: Vec<Stage>,
+}
+
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StrategyError {
+    #[error(transparent)]
+    Unsupported(#[from] Unsupported),
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+    #[error("while verifying: {0}")]
+    Verify(#[from] EvalError),
+}
+
+/// Solves `problem` with the direct strategy.
+///
+/// Returns the last stage's solution; `report.verified` says whether it
+/// passed the exact verification. A stage that fails to converge stops the
+/// continuation and is reported with its honest status.
+pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, StrategyError> {
+    let mut stages = Vec::new();
+    let mut shift = vec![0.0; problem.functionals.len()];
+    let mut history: Vec<Option<(f64, f64)>> = vec![None; shift.len()];
+    let mut prev: Option<Solution> = None;
+    let mut last: Option<(Solution, Report)> = None;
+    let widths = opts.widths.iter().copied();
+    let corrections = std::iter::repeat_n(*opts.widths.last().unwrap_or(&0.02), opts.corrections);
+    for (k, width) in widths.chain(corrections).enumerate() {
+        let correcting = k >= opts.widths.len();
+        let mut model = DirectModel::new(problem, width)?;
+        model.shift = shift.clone();
+        let mut so = opts.solve.clone();
+        if let Some(p) = prev.take() {
+            so.guess = Guess::Solution(Box::new(p));
+            so.times_guess = None;
+            so.statics_guess = None;
+        }
+        let sol = solve(&model, &so)?;
+        let report = verify(
+            problem,
+            &SolutionTrajectory { solution: &sol },
+            &opts.verify,
+        )?;
+        stages.push(Stage {
+            width,
+            status: sol.status,
+            iterations: sol.iterations,
+            objective: sol.objective,
+            exact_objective: report.objective,
+            verified: report.verified,
+            wall: sol.wall,
+        });
+        let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
+        let done = correcting && report.verified;
+        // Next correction: find the shift `s` at which the smoothing's
+        // overcount `d(s) = Q - exact` equals `s` (plus a small margin), by
+        // a secant step on `g(s) = d(s) + margin - s` once two correction
+        // stages are known, else by the fixed-point step `s = d + margin`.
+        for (i, f) in problem.functionals.iter().enumerate() {
+            if matches!(
+                f.kind,
+                FunctionalKind::TimeOnTask | FunctionalKind::Return(_)
+            ) {
+                let q = sol.phases[0].integrals[model.functional_integral(i)];
+                let exact = report.functionals[i];
+                let margin = 1e-7 * (1.0 + exact.abs());
+                let g = q - exact + margin - shift[i];
+                let next = match history[i] {
+                    Some((s0, g0)) if (g - g0).abs() > 1e-15 => {
+                        shift[i] - g * (shift[i] - s0) / (g - g0)
+                    }
+                    _ => shift[i] + g,
+                };
+                history[i] = correcting.then_some((shift[i], g));
+                shift[i] = next;
+            }
+        }
+        prev = Some(sol.clone());
+        last = Some((sol, report));
+        if !converged || done {
+            break;
+        }
+        if correcting && opts.corrections == 0 {
+            break;
+        }
+    }
+    let (solution, report) = last
+        .ok_or_else(|| StrategyError::Unsupported(Unsupported("an empty list of widths".into())))?;
+    Ok(Outcome {
+        solution,
+        report,
+        stages,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ad::Scalar;
+    use crate::kernel_ad::{AdFn, AdKernel};
+    use crate::tgraph::*;
+    use crate::Mesh;
+    use std::sync::Arc;
+
+    struct Dyn;
+    impl AdFn for Dyn {
+        fn nin(&self) -> usize {
+            5
+        }
+        fn nparam(&self) -> usize {
+            0
+        }
+        fn nout(&self) -> usize {
+            2
+        }
+        fn eval<S: Scalar>(&self, v: &[S], _: &[f64], o: &mut [S]) {
+            o[0] = v[2];
+            o[1] = v[3];
+        }
+    }
+    struct Pos;
+    impl AdFn for Pos {
+        fn nin(&self) -> usize {
+            5
+        }
+        fn nparam(&self) -> usize {
+            0
+        }
+        fn nout(&self) -> usize {
+            2
+        }
+        fn eval<S: Scalar>(&self, v: &[S], _: &[f64], o: &mut [S]) {
+            o[0] = v[0];
+            o[1] = v[1];
+        }
+    }
+    struct Disk;
+    impl AdFn for Disk {
+        fn nin(&self) -> usize {
+            5
+        }
+        fn nparam(&self) -> usize {
+            3
+        }
+        fn nout(&self) -> usize {
+            1
+        }
+        fn eval<S: Scalar>(&self, v: &[S], p: &[f64], o: &mut [S]) {
+            o[0] = ((v[0] - p[0]).sq() + (v[1] - p[1]).sq()) / (p[2] * p[2]) - 1.0;
+        }
+    }
+    /// e = [t0, x1, x2, tf, x1, x2, T] → [tf - t0; x(t0); x(tf); T - tau].
+    struct End;
+    impl AdFn for End {
+        fn nin(&self) -> usize {
+            7
+        }
+        fn nparam(&self) -> usize {
+            1
+        }
+        fn nout(&self) -> usize {
+            6
+        }
+        fn eval<S: Scalar>(&self, e: &[S], p: &[f64], o: &mut [S]) {
+            o[0] = e[3] - e[0];
+            o[1] = e[1];
+            o[2] = e[2];
+            o[3] = e[4];
+            o[4] = e[5];
+            o[5] = e[6] - p[0];
+        }
+    }
+
+    fn b<F: AdFn + 'static>(f: F, params: Vec<f64>) -> Bound {
+        Bound {
+            kernel: Arc::new(AdKernel(f)),
+            params,
+        }
+    }
+    fn var(name: &str, lo: f64, hi: f64) -> Var {
+        Var {
+            name: name.into(),
+            lo,
+            hi,
+        }
+    }
+
+    /// Fast TSP with one dwell: single integrator `x' = w`, `|w_i| <= 1`,
+    /// start and end at the origin, `T[C] >= 1` in the disk of radius 0.5
+    /// centred at (2, 0). The optimum is `tf = 1.5 + 1 + 1.5 = 4`.
+    fn one_city() -> Problem {
+        Problem {
+            name: "one_city".into(),
+            states: vec![var("x1", -10.0, 10.0), var("x2", -10.0, 10.0)],
+            controls: vec![var("w1", -1.0, 1.0), var("w2", -1.0, 1.0)],
+            statics: vec![],
+            t0: (0.0, 0.0),
+            tf: (0.0, 20.0),
+            dynamics: b(Dyn, vec![]),
+            path: vec![],
+            label: LabelMap::Explicit(b(Pos, vec![])),
+            label_names: vec!["l1".into(), "l2".into()],
+            sets: vec![SetFamily {
+                name: "C".into(),
+                role: SetRole::City,
+                phi: Arc::new(AdKernel(Disk)),
+                members: vec![Member {
+                    index: 1,
+                    params: vec![2.0, 0.0, 0.5],
+                    window: None,
+                    geometry: None,
+                }],
+                coords: vec![0, 1],
+            }],
+            functionals: vec![Functional {
+                name: "T[C[1]]".into(),
+                kind: FunctionalKind::TimeOnTask,
+                family: 0,
+                member: 0,
+            }],
+            integrals: vec![],
+            endpoint: Endpoint {
+                f: b(End, vec![1.0]),
+                lo: vec![0.0, 0.0, 0.0, 0.0, 0.0],
+                hi: vec![0.0, 0.0, 0.0, 0.0, f64::INFINITY],
+                names: vec![
+                    "x1(t0) = 0".into(),
+                    "x2(t0) = 0".into(),
+                    "x1(tf) = 0".into(),
+                    "x2(tf) = 0".into(),
+                    "T[C[1]] >= 1".into(),
+                ],
+            },
+        }
+    }
+
+    #[test]
+    fn direct_model_derivatives_match_finite_differences() {
+        let p = one_city();
+        let m = DirectModel::new(&p, 0.1).unwrap();
+        let v = [1.7, 0.2, 0.3, -0.4, 1.1];
+        let nc = 3;
+        let jp = crate::Model::continuous_jac_pattern(&m, 0);
+        let mut jv = vec![0.0; jp.nnz()];
+        crate::Model::continuous_jac(&m, 0, &v, &mut jv).unwrap();
+        let h = 1e-6;
+        for (k, (&r, &c)) in jp.rows.iter().zip(&jp.cols).enumerate() {
+            let (mut a, mut bb) = (v, v);
+            a[c] += h;
+            bb[c] -= h;
+            let (mut oa, mut ob) = (vec![0.0; nc], vec![0.0; nc]);
+            crate::Model::continuous(&m, 0, &a, &mut oa).unwrap();
+            crate::Model::continuous(&m, 0, &bb, &mut ob).unwrap();
+            let fd = (oa[r] - ob[r]) / (2.0 * h);
+            assert!(
+                (fd - jv[k]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "J[{r},{c}] {} vs {fd}",
+                jv[k]
+            );
+        }
+        // Hessian of λ·c against differences of λ·J.
+        let lam = [0.3, -0.7, 1.3];
+        let hp = crate::Model::continuous_hess_pattern(&m, 0);
+        let mut hv = vec![0.0; hp.nnz()];
+        crate::Model::continuous_hess(&m, 0, &v, &lam, &mut hv).unwrap();
+        let lj = |x: &[f64]| {
+            let mut jv = vec![0.0; jp.nnz()];
+            crate::Model::continuous_jac(&m, 0, x, &mut jv).unwrap();
+            let mut g = [0.0; 5];
+            for (k, (&r, &c)) in jp.rows.iter().zip(&jp.cols).enumerate() {
+                g[c] += lam[r] * jv[k];
+            }
+            g
+        };
+        for (k, (&r, &c)) in hp.rows.iter().zip(&hp.cols).enumerate() {
+            let (mut a, mut bb) = (v, v);
+            a[c] += h;
+            bb[c] -= h;
+            let fd = (lj(&a)[r] - lj(&bb)[r]) / (2.0 * h);
+            assert!(
+                (fd - hv[k]).abs() < 1e-5 * (1.0 + fd.abs()),
+                "H[{r},{c}] {} vs {fd}",
+                hv[k]
+            );
+        }
+    }
+
+    #[test]
+    fn direct_strategy_solves_a_one_city_dwell_and_verifies_exactly() {
+        let p = one_city();
+        let mut opts = DirectOptions::default();
+        opts.solve.mesh = vec![Mesh::uniform(80)];
+        opts.solve.scheme = crate::Scheme::Trapezoidal;
+        opts.solve.times_guess = Some(vec![(0.0, 5.0)]);
+        opts.solve.guess = Guess::Function(Arc::new(|_, t: f64| {
+            let s = 1.0 - (1.0 - 2.0 * t / 5.0).abs();
+            let w = if t < 2.5 { 0.8 } else { -0.8 };
+            (vec![2.0 * s, 0.0], vec![w, 0.0])
+        }));
+        let out = solve_direct(&p, &opts).unwrap();
+        let tf = out.solution.phases[0].tf;
+        let names: Vec<_> = out.report.failures().collect();
+        assert!(
+            out.report.verified,
+            "stages {:?}, failures {names:?}",
+            out.stages
+        );
+        assert!(
+            (tf - 4.0).abs() < 1e-2,
+            "tf = {tf}, stages {:?}",
+            out.stages
+        );
+        assert!(out.report.functionals[0] >= 1.0 - 1e-6);
+    }
+}
