@@ -1,4 +1,97 @@
 //! `tgx-macros`: `tgraph!` / `tgraph_file!`, a thin dispatcher over
-//! `tgx-codegen`.
+//! `tgx-codegen`. Both expand to the module [`tgx_codegen::emit::model`]
+//! generates (`pub mod <model name> { … problem(&Data) … }`); the code
+//! depends on `tgx-runtime` only.
 //!
-//! Status: not yet built (issue 4).
+//! * `tgraph!(r#"problem p ... "#)`: a model written inline, as a string
+//!   literal (the language's `x'` is not a Rust token).
+//! * `tgraph!(file = "model.tgx")` and `tgraph_file!("model.tgx")`: a model
+//!   file, relative to the crate's `CARGO_MANIFEST_DIR`; the expansion
+//!   includes `include_str!` of it, so Cargo rebuilds when it changes.
+//!
+//! Model errors become `compile_error!`s carrying the diagnostics' text, at
+//! the span of the string literal holding the model.
+
+use proc_macro::TokenStream;
+use proc_macro2::Span;
+use quote::quote;
+use syn::parse::{Parse, ParseStream};
+use syn::LitStr;
+
+enum Input {
+    Inline(LitStr),
+    File(LitStr),
+}
+
+impl Parse for Input {
+    fn parse(input: ParseStream) -> syn::Result<Self> {
+        if input.peek(syn::Ident) {
+            let key: syn::Ident = input.parse()?;
+            if key != "file" {
+                return Err(syn::Error::new(key.span(), "expected `file = \"model.tgx\"` or a string literal"));
+            }
+            input.parse::<syn::Token![=]>()?;
+            let lit: LitStr = input.parse()?;
+            return Ok(Input::File(lit));
+        }
+        Ok(Input::Inline(input.parse()?))
+    }
+}
+
+fn expand_source(src: &str, file_name: &str, span: Span, include: Option<&str>) -> proc_macro2::TokenStream {
+    let m = match tgx_codegen::scaffold::check_source(src) {
+        Ok(m) => m,
+        Err(diags) => {
+            let text = tgx_lang::diag::render(&diags, file_name, src);
+            return quote::quote_spanned! { span => compile_error!(#text); };
+        }
+    };
+    let body = match tgx_codegen::emit::model(&m) {
+        Ok(ts) => ts,
+        Err(e) => {
+            let text = format!("{file_name}: {e}");
+            return quote::quote_spanned! { span => compile_error!(#text); };
+        }
+    };
+    match include {
+        Some(path) => quote! {
+            #body
+            // Makes Cargo rebuild when the model file changes.
+            const _: &str = include_str!(#path);
+        },
+        None => body,
+    }
+}
+
+fn expand_file(lit: &LitStr) -> proc_macro2::TokenStream {
+    let rel = lit.value();
+    let base = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
+    let path = std::path::Path::new(&base).join(&rel);
+    let shown = path.display().to_string();
+    match std::fs::read_to_string(&path) {
+        Ok(src) => expand_source(&src, &rel, lit.span(), Some(&shown)),
+        Err(e) => {
+            let text = format!("cannot read model file {shown}: {e}");
+            quote::quote_spanned! { lit.span() => compile_error!(#text); }
+        }
+    }
+}
+
+/// A model inline (`tgraph!(r#"..."#)`) or from a file (`tgraph!(file = "m.tgx")`).
+#[proc_macro]
+pub fn tgraph(input: TokenStream) -> TokenStream {
+    match syn::parse::<Input>(input) {
+        Ok(Input::Inline(lit)) => expand_source(&lit.value(), "<tgraph!>", lit.span(), None).into(),
+        Ok(Input::File(lit)) => expand_file(&lit).into(),
+        Err(e) => e.to_compile_error().into(),
+    }
+}
+
+/// A model file, relative to `CARGO_MANIFEST_DIR`: `tgraph_file!("model.tgx")`.
+#[proc_macro]
+pub fn tgraph_file(input: TokenStream) -> TokenStream {
+    match syn::parse::<LitStr>(input) {
+        Ok(lit) => expand_file(&lit).into(),
+        Err(e) => e.to_compile_error().into(),
+    }
+}

@@ -83,6 +83,7 @@ pub(crate) struct Nlp<'m> {
     dense: Vec<f64>,
     block: Vec<f64>,
     gl: Vec<f64>,
+    chol: Vec<f64>,
     w: Vec<f64>,
 }
 
@@ -116,7 +117,7 @@ fn input_name(names: &PhaseNames, nx: usize, nu: usize, np: usize, c: usize) -> 
 
 /// Dense symmetric `d × d` block (row-major, full) made PSD in place.
 /// Returns whether it was modified.
-fn make_psd(b: &mut [f64], d: usize) -> bool {
+fn make_psd(b: &mut [f64], d: usize, l: &mut [f64]) -> bool {
     if d == 1 {
         if b[0] < 0.0 {
             b[0] = 0.0;
@@ -132,7 +133,7 @@ fn make_psd(b: &mut [f64], d: usize) -> bool {
     }
     let shift = 1e-12 * maxd.max(1e-300);
     let mut ok = true;
-    let mut l = vec![0.0; d * d];
+    let l = &mut l[..d * d];
     'chol: for j in 0..d {
         let mut s = b[j * d + j] + shift;
         for k in 0..j {
@@ -333,6 +334,7 @@ impl<'m> Nlp<'m> {
             dense: Vec::new(),
             block: Vec::new(),
             gl: Vec::new(),
+            chol: Vec::new(),
             w: vec![0.0; lay.ncon],
             ph,
             e: vec![0.0; ne],
@@ -345,21 +347,7 @@ impl<'m> Nlp<'m> {
             ehp,
             lay,
         };
-        // Integrals: set Q to the quadrature of the guess so the guess is consistent.
-        let mut z = z0.to_vec();
-        nlp.eval(&z, false)?;
-        for (k, pl) in nlp.lay.phases.iter().enumerate() {
-            let d = pl.dims;
-            let nc = d.nc();
-            let h = z[pl.tf] - z[pl.t0];
-            for i in 0..d.nint {
-                let mut s = 0.0;
-                for &(j, w) in &pl.grid.quad {
-                    s += w * nlp.ph[k].c[j * nc + d.nx + d.npath + i];
-                }
-                z[pl.q_off + i] = h * s;
-            }
-        }
+        let z = z0.to_vec();
         nlp.eval(&z, true)?;
         // Jacobian pattern.
         let mut rows = Vec::new();
@@ -545,6 +533,7 @@ impl<'m> Nlp<'m> {
         self.elements = elements;
         self.dense = vec![0.0; maxm * maxm];
         self.block = vec![0.0; maxd * maxd];
+        self.chol = vec![0.0; maxd * maxd];
         self.gl = vec![0.0; maxm];
     }
 
@@ -817,6 +806,7 @@ impl<'m> Nlp<'m> {
         let mut dense = std::mem::take(&mut self.dense);
         let mut block = std::mem::take(&mut self.block);
         let mut gl = std::mem::take(&mut self.gl);
+        let mut chol = std::mem::take(&mut self.chol);
         let mut result = Ok(());
         for el in &elements {
             let m = el.gid.len();
@@ -968,7 +958,7 @@ impl<'m> Nlp<'m> {
                         b[ia * dd + ib] = sa * self.lay.dvar[el.gid[bb]] * mm[a * m + bb];
                     }
                 }
-                if make_psd(b, dd) {
+                if make_psd(b, dd, &mut chol) {
                     stats.projected += 1;
                 }
                 let mut s = 0;
@@ -988,6 +978,7 @@ impl<'m> Nlp<'m> {
         self.dense = dense;
         self.block = block;
         self.gl = gl;
+        self.chol = chol;
         result.map(|_| stats)
     }
 

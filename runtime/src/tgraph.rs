@@ -202,6 +202,33 @@ pub struct Problem {
     /// `J_dist`, integral constraints), one output each.
     pub integrals: Vec<(String, Bound)>,
     pub endpoint: Endpoint,
+    /// What the front end could read off the model for building guesses and
+    /// orders (all optional; strategies degrade gracefully without them).
+    pub hints: Hints,
+}
+
+/// Structural facts about a problem that strategies use to build visiting
+/// orders and initial guesses. Filled by the front end where it can prove
+/// them (e.g. `l(t0) = depot` with constant data gives `start`); never
+/// needed for correctness, since every answer is verified exactly.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Hints {
+    /// Fixed start / end of the walk in the cities' plane coordinates.
+    pub start: Option<[f64; 2]>,
+    pub end: Option<[f64; 2]>,
+    /// The states that equal the plane coordinates (`l = (x1, x2, …)`).
+    pub position: Option<[usize; 2]>,
+    /// The states that are the time derivatives of `position`, if any
+    /// (double integrator), with the controls that drive them.
+    pub velocity: Option<[usize; 2]>,
+    /// The controls that are the time derivatives of `position` (single
+    /// integrator `l' = w`), if any.
+    pub position_rate: Option<[usize; 2]>,
+    /// Upper bound on the speed of the plane point, if known.
+    pub max_speed: Option<f64>,
+    /// Per functional, the lower bound of a simple constraint
+    /// `functional >= bound` (e.g. a dwell time `tau[i]`).
+    pub lower_bounds: Vec<Option<f64>>,
 }
 
 impl Problem {
@@ -1246,6 +1273,7 @@ pub mod spec {
                     hi,
                     names,
                 },
+                hints: Hints::default(),
             })
         }
 

@@ -795,6 +795,7 @@ mod tests {
                 hi: vec![f64::INFINITY],
                 names: vec!["T[C[1]] >= tau[1]".into()],
             },
+            hints: Hints::default(),
         }
     }
 

@@ -9,6 +9,7 @@
 //! * sequenced (visiting order + multi-phase dwell problem): not built yet.
 
 pub mod direct;
+pub mod order;
 
 use std::time::Duration;
 
@@ -294,6 +295,7 @@ mod tests {
                     "T[C[1]] >= 1".into(),
                 ],
             },
+            hints: Hints::default(),
         }
     }
 
@@ -369,10 +371,11 @@ mod tests {
             out.stages
         );
         assert!(
-            (tf - 4.0).abs() < 1e-2,
+            (tf - 4.0).abs() < 1e-3,
             "tf = {tf}, stages {:?}",
             out.stages
         );
         assert!(out.report.functionals[0] >= 1.0 - 1e-6);
+        eprintln!("one-city direct: tf = {tf}, stages = {}", out.stages.len());
     }
 }

@@ -1,0 +1,579 @@
+//! Visiting orders from a travel-cost surrogate that respects forbidden sets.
+//!
+//! SOLVING.md §1: the continuous solve never changes the order it starts
+//! from, so the order is searched here, outside the NLP:
+//!
+//! 1. one free *anchor* point inside each city (its centre, or the point of
+//!    the city farthest from every forbidden set among a few samples when the
+//!    centre is blocked);
+//! 2. pairwise travel costs: the straight segment when it misses every
+//!    forbidden set, otherwise the shortest 8-connected path on a grid whose
+//!    blocked cells are inside a forbidden set;
+//! 3. an open path `start → all cities → end` (a closed tour when start and
+//!    end coincide) by nearest neighbour, improved by 2-opt and or-opt moves
+//!    until no move improves it.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use crate::tgraph::Geometry;
+
+/// Whether `p` is inside the geometry (boundary included).
+pub fn contains(g: &Geometry, p: [f64; 2]) -> bool {
+    phi(g, p) <= 0.0
+}
+
+/// A normalised set function of the geometry: `<= 0` inside.
+pub fn phi(g: &Geometry, p: [f64; 2]) -> f64 {
+    match g {
+        Geometry::Ellipse {
+            center,
+            axes,
+            angle,
+        } => {
+            let (s, c) = angle.sin_cos();
+            let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+            (u / axes[0]).powi(2) + (v / axes[1]).powi(2) - 1.0
+        }
+        Geometry::Box { lo, hi } => {
+            let m = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+            let h = [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0];
+            ((p[0] - m[0]).abs() / h[0]).max((p[1] - m[1]).abs() / h[1]) - 1.0
+        }
+        Geometry::Polygon { vertices } => {
+            // Convex polygon, either orientation: inside iff on the same side
+            // of every edge. Returns the worst signed edge distance.
+            let n = vertices.len();
+            if n < 3 {
+                return f64::INFINITY;
+            }
+            let area: f64 = (0..n)
+                .map(|i| {
+                    let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+                    a[0] * b[1] - b[0] * a[1]
+                })
+                .sum();
+            let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+            (0..n)
+                .map(|i| {
+                    let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+                    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                    let len = ex.hypot(ey).max(1e-300);
+                    -sign * (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / len
+                })
+                .fold(f64::NEG_INFINITY, f64::max)
+        }
+    }
+}
+
+/// A point surely inside the geometry.
+pub fn center(g: &Geometry) -> [f64; 2] {
+    match g {
+        Geometry::Ellipse { center, .. } => *center,
+        Geometry::Box { lo, hi } => [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0],
+        Geometry::Polygon { vertices } => {
+            let n = vertices.len().max(1) as f64;
+            let sx: f64 = vertices.iter().map(|v| v[0]).sum();
+            let sy: f64 = vertices.iter().map(|v| v[1]).sum();
+            [sx / n, sy / n]
+        }
+    }
+}
+
+/// An axis-aligned bounding box of the geometry.
+pub fn bbox(g: &Geometry) -> ([f64; 2], [f64; 2]) {
+    match g {
+        Geometry::Ellipse { center, axes, .. } => {
+            let r = axes[0].max(axes[1]);
+            (
+                [center[0] - r, center[1] - r],
+                [center[0] + r, center[1] + r],
+            )
+        }
+        Geometry::Box { lo, hi } => (*lo, *hi),
+        Geometry::Polygon { vertices } => {
+            let mut lo = [f64::INFINITY; 2];
+            let mut hi = [f64::NEG_INFINITY; 2];
+            for v in vertices {
+                for k in 0..2 {
+                    lo[k] = lo[k].min(v[k]);
+                    hi[k] = hi[k].max(v[k]);
+                }
+            }
+            (lo, hi)
+        }
+    }
+}
+
+fn blocked(obstacles: &[Geometry], p: [f64; 2]) -> bool {
+    obstacles.iter().any(|g| contains(g, p))
+}
+
+/// A free point inside each city: its centre when free, otherwise the
+/// sample (on a polar grid inside the city) with the largest clearance from
+/// the forbidden sets.
+pub fn anchors(cities: &[Geometry], obstacles: &[Geometry]) -> Vec<[f64; 2]> {
+    cities
+        .iter()
+        .map(|g| {
+            let c = center(g);
+            if !blocked(obstacles, c) {
+                return c;
+            }
+            let (lo, hi) = bbox(g);
+            let mut best = (f64::NEG_INFINITY, c);
+            for i in 0..=12 {
+                for j in 0..=12 {
+                    let p = [
+                        lo[0] + (hi[0] - lo[0]) * i as f64 / 12.0,
+                        lo[1] + (hi[1] - lo[1]) * j as f64 / 12.0,
+                    ];
+                    if phi(g, p) > -0.1 {
+                        continue;
+                    }
+                    let clearance = obstacles
+                        .iter()
+                        .map(|o| phi(o, p))
+                        .fold(f64::INFINITY, f64::min);
+                    if clearance > best.0 {
+                        best = (clearance, p);
+                    }
+                }
+            }
+            best.1
+        })
+        .collect()
+}
+
+fn segment_free(obstacles: &[Geometry], a: [f64; 2], b: [f64; 2]) -> bool {
+    let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+    let n = (len / 0.01).ceil().clamp(8.0, 4000.0) as usize;
+    (0..=n).all(|k| {
+        let s = k as f64 / n as f64;
+        !blocked(
+            obstacles,
+            [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])],
+        )
+    })
+}
+
+/// A uniform grid over a rectangle, blocked where a forbidden set is.
+pub struct Grid {
+    lo: [f64; 2],
+    h: f64,
+    nx: usize,
+    ny: usize,
+    blocked: Vec<bool>,
+}
+
+#[derive(PartialEq)]
+struct Item(f64, usize);
+impl Eq for Item {}
+impl PartialOrd for Item {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Item {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+    }
+}
+
+impl Grid {
+    /// A grid with about `cells` cells on its longer side covering `points`
+    /// and the obstacles, with a margin.
+    pub fn new(points: &[[f64; 2]], obstacles: &[Geometry], cells: usize) -> Grid {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        let mut grow = |p: [f64; 2]| {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        };
+        points.iter().for_each(|&p| grow(p));
+        for o in obstacles {
+            let (a, b) = bbox(o);
+            grow(a);
+            grow(b);
+        }
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-9);
+        let pad = 0.05 * span;
+        let lo = [lo[0] - pad, lo[1] - pad];
+        let h = (span + 2.0 * pad) / cells.max(2) as f64;
+        let nx = ((hi[0] + pad - lo[0]) / h).ceil() as usize + 1;
+        let ny = ((hi[1] + pad - lo[1]) / h).ceil() as usize + 1;
+        let mut blocked_cells = vec![false; nx * ny];
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = [lo[0] + i as f64 * h, lo[1] + j as f64 * h];
+                blocked_cells[j * nx + i] = blocked(obstacles, p);
+            }
+        }
+        Grid {
+            lo,
+            h,
+            nx,
+            ny,
+            blocked: blocked_cells,
+        }
+    }
+
+    fn cell(&self, p: [f64; 2]) -> usize {
+        let i = ((p[0] - self.lo[0]) / self.h)
+            .round()
+            .clamp(0.0, (self.nx - 1) as f64) as usize;
+        let j = ((p[1] - self.lo[1]) / self.h)
+            .round()
+            .clamp(0.0, (self.ny - 1) as f64) as usize;
+        j * self.nx + i
+    }
+
+    fn point(&self, c: usize) -> [f64; 2] {
+        let (i, j) = (c % self.nx, c / self.nx);
+        [
+            self.lo[0] + i as f64 * self.h,
+            self.lo[1] + j as f64 * self.h,
+        ]
+    }
+
+    /// Dijkstra from `p`; returns distances and predecessors per cell.
+    /// The source cell is usable even if blocked (anchors may sit there).
+    fn dijkstra(&self, p: [f64; 2]) -> (Vec<f64>, Vec<usize>) {
+        let n = self.nx * self.ny;
+        let mut dist = vec![f64::INFINITY; n];
+        let mut pred = vec![usize::MAX; n];
+        let s = self.cell(p);
+        dist[s] = 0.0;
+        let mut heap = BinaryHeap::new();
+        heap.push(Item(0.0, s));
+        let d2 = std::f64::consts::SQRT_2 * self.h;
+        while let Some(Item(d, c)) = heap.pop() {
+            if d > dist[c] {
+                continue;
+            }
+            let (i, j) = ((c % self.nx) as i64, (c / self.nx) as i64);
+            for (di, dj) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (a, b) = (i + di, j + dj);
+                if a < 0 || b < 0 || a >= self.nx as i64 || b >= self.ny as i64 {
+                    continue;
+                }
+                let nb = b as usize * self.nx + a as usize;
+                if self.blocked[nb] {
+                    continue;
+                }
+                let w = if di != 0 && dj != 0 { d2 } else { self.h };
+                if d + w < dist[nb] {
+                    dist[nb] = d + w;
+                    pred[nb] = c;
+                    heap.push(Item(d + w, nb));
+                }
+            }
+        }
+        (dist, pred)
+    }
+}
+
+/// Travel-cost surrogate between points, with the polyline realising each
+/// cost (for guesses).
+pub struct Surrogate {
+    pub points: Vec<[f64; 2]>,
+    pub cost: Vec<Vec<f64>>,
+    paths: Vec<Vec<Option<Vec<[f64; 2]>>>>,
+}
+
+impl Surrogate {
+    /// Costs between all `points` avoiding `obstacles`.
+    pub fn new(points: Vec<[f64; 2]>, obstacles: &[Geometry]) -> Surrogate {
+        let n = points.len();
+        let mut cost = vec![vec![0.0; n]; n];
+        let mut paths = vec![vec![None; n]; n];
+        let mut grid: Option<Grid> = None;
+        for a in 0..n {
+            let mut tree: Option<(Vec<f64>, Vec<usize>)> = None;
+            for b in 0..n {
+                if a == b {
+                    continue;
+                }
+                let (pa, pb) = (points[a], points[b]);
+                if segment_free(obstacles, pa, pb) {
+                    cost[a][b] = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
+                    continue;
+                }
+                let g = grid.get_or_insert_with(|| Grid::new(&points, obstacles, 200));
+                let (dist, pred) = tree.get_or_insert_with(|| g.dijkstra(pa));
+                let tc = g.cell(pb);
+                let d = dist[tc];
+                if !d.is_finite() {
+                    cost[a][b] = 1e6 * (1.0 + (pb[0] - pa[0]).hypot(pb[1] - pa[1]));
+                    continue;
+                }
+                // Polyline back from the target, shortcut by visibility.
+                let mut cells = vec![tc];
+                let mut c = tc;
+                while pred[c] != usize::MAX {
+                    c = pred[c];
+                    cells.push(c);
+                }
+                cells.reverse();
+                let mut raw: Vec<[f64; 2]> = vec![pa];
+                raw.extend(cells.iter().skip(1).map(|&c| g.point(c)));
+                raw.push(pb);
+                let poly = shortcut(obstacles, &raw);
+                cost[a][b] = poly
+                    .windows(2)
+                    .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                    .sum();
+                paths[a][b] = Some(poly);
+            }
+        }
+        // Symmetrise (grid paths may differ slightly by direction).
+        for a in 0..n {
+            for b in 0..a {
+                let m = cost[a][b].min(cost[b][a]);
+                cost[a][b] = m;
+                cost[b][a] = m;
+            }
+        }
+        Surrogate {
+            points,
+            cost,
+            paths,
+        }
+    }
+
+    /// The polyline from point `a` to point `b` realising (about) the cost.
+    pub fn path(&self, a: usize, b: usize) -> Vec<[f64; 2]> {
+        if let Some(p) = &self.paths[a][b] {
+            return p.clone();
+        }
+        if let Some(p) = &self.paths[b][a] {
+            let mut p = p.clone();
+            p.reverse();
+            return p;
+        }
+        vec![self.points[a], self.points[b]]
+    }
+}
+
+/// Greedy visibility shortcut of a polyline, then string pulling: each
+/// interior vertex moves toward the midpoint of its neighbours while both
+/// of its segments stay free, which pulls the grid path taut.
+fn shortcut(obstacles: &[Geometry], raw: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut out = vec![raw[0]];
+    let mut i = 0;
+    while i + 1 < raw.len() {
+        let mut j = raw.len() - 1;
+        while j > i + 1 && !segment_free(obstacles, raw[i], raw[j]) {
+            j -= 1;
+        }
+        out.push(raw[j]);
+        i = j;
+    }
+    // Densify so vertices can slide along the obstacle boundary.
+    let mut dense = vec![out[0]];
+    for w in out.windows(2) {
+        let len = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        let n = (len / 0.05).ceil().clamp(1.0, 50.0) as usize;
+        for k in 1..=n {
+            let s = k as f64 / n as f64;
+            dense.push([
+                w[0][0] + s * (w[1][0] - w[0][0]),
+                w[0][1] + s * (w[1][1] - w[0][1]),
+            ]);
+        }
+    }
+    for _ in 0..60 {
+        for k in 1..dense.len().saturating_sub(1) {
+            let (a, b) = (dense[k - 1], dense[k + 1]);
+            let m = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+            let c = dense[k];
+            for s in [1.0, 0.5, 0.25] {
+                let q = [c[0] + s * (m[0] - c[0]), c[1] + s * (m[1] - c[1])];
+                if segment_free(obstacles, a, q) && segment_free(obstacles, q, b) {
+                    dense[k] = q;
+                    break;
+                }
+            }
+        }
+    }
+    dense
+}
+
+/// Cost of the open path `start → order… → end` (indices into the
+/// surrogate's points).
+pub fn path_cost(cost: &[Vec<f64>], start: usize, order: &[usize], end: usize) -> f64 {
+    let mut s = 0.0;
+    let mut prev = start;
+    for &c in order {
+        s += cost[prev][c];
+        prev = c;
+    }
+    s + cost[prev][end]
+}
+
+/// An order of `cities` (indices into the surrogate) for the open path from
+/// `start` to `end`: nearest neighbour, then 2-opt and or-opt to a local
+/// optimum.
+pub fn best_order(cost: &[Vec<f64>], start: usize, cities: &[usize], end: usize) -> Vec<usize> {
+    let mut left: Vec<usize> = cities.to_vec();
+    let mut order = Vec::with_capacity(left.len());
+    let mut at = start;
+    while !left.is_empty() {
+        let (k, _) = left
+            .iter()
+            .enumerate()
+            .min_by(|a, b| cost[at][*a.1].total_cmp(&cost[at][*b.1]))
+            .unwrap_or((0, &0));
+        at = left.swap_remove(k);
+        order.push(at);
+    }
+    improve(cost, start, &mut order, end);
+    order
+}
+
+/// 2-opt and or-opt (segments of 1–3) until no move improves the path.
+pub fn improve(cost: &[Vec<f64>], start: usize, order: &mut Vec<usize>, end: usize) {
+    let n = order.len();
+    if n < 2 {
+        return;
+    }
+    let node = |o: &[usize], k: isize| -> usize {
+        if k < 0 {
+            start
+        } else if k as usize >= o.len() {
+            end
+        } else {
+            o[k as usize]
+        }
+    };
+    let mut improved = true;
+    let mut rounds = 0;
+    while improved && rounds < 1000 {
+        improved = false;
+        rounds += 1;
+        // 2-opt: reverse order[i..=j].
+        for i in 0..n {
+            for j in i + 1..n {
+                let (a, b) = (node(order, i as isize - 1), order[i]);
+                let (c, d) = (order[j], node(order, j as isize + 1));
+                let delta = cost[a][c] + cost[b][d] - cost[a][b] - cost[c][d];
+                if delta < -1e-10 {
+                    order[i..=j].reverse();
+                    improved = true;
+                }
+            }
+        }
+        // or-opt: move a segment of length 1..=3 elsewhere (either direction).
+        for len in 1..=3.min(n - 1) {
+            let mut i = 0;
+            while i + len <= order.len() {
+                let before = path_cost(cost, start, order, end);
+                let seg: Vec<usize> = order[i..i + len].to_vec();
+                let mut rest: Vec<usize> = order[..i].to_vec();
+                rest.extend_from_slice(&order[i + len..]);
+                let mut best: Option<(f64, Vec<usize>)> = None;
+                for pos in 0..=rest.len() {
+                    for rev in [false, true] {
+                        let mut cand = rest[..pos].to_vec();
+                        if rev {
+                            cand.extend(seg.iter().rev());
+                        } else {
+                            cand.extend_from_slice(&seg);
+                        }
+                        cand.extend_from_slice(&rest[pos..]);
+                        let c = path_cost(cost, start, &cand, end);
+                        if c < before - 1e-10 && best.as_ref().is_none_or(|b| c < b.0) {
+                            best = Some((c, cand));
+                        }
+                    }
+                }
+                if let Some((_, cand)) = best {
+                    *order = cand;
+                    improved = true;
+                }
+                i += 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn disk(c: [f64; 2], r: f64) -> Geometry {
+        Geometry::Ellipse {
+            center: c,
+            axes: [r, r],
+            angle: 0.0,
+        }
+    }
+
+    #[test]
+    fn shapes_contain_what_they_should() {
+        let e = Geometry::Ellipse {
+            center: [1.0, 1.0],
+            axes: [2.0, 0.5],
+            angle: std::f64::consts::FRAC_PI_2,
+        };
+        assert!(contains(&e, [1.0, 2.9]) && !contains(&e, [2.9, 1.0]));
+        let b = Geometry::Box {
+            lo: [0.0, 0.0],
+            hi: [1.0, 2.0],
+        };
+        assert!(contains(&b, [0.9, 1.9]) && !contains(&b, [1.1, 1.0]));
+        let p = Geometry::Polygon {
+            vertices: vec![[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]],
+        };
+        assert!(contains(&p, [0.2, 0.2]) && !contains(&p, [0.6, 0.6]));
+    }
+
+    #[test]
+    fn detours_around_an_obstacle_cost_more_than_the_straight_line() {
+        let obs = [disk([1.0, 0.0], 0.5)];
+        let s = Surrogate::new(vec![[0.0, 0.0], [2.0, 0.0]], &obs);
+        let c = s.cost[0][1];
+        // The shortest path around a disk of radius 0.5 between points at
+        // distance 1 from its centre: 2·sqrt(1 - 0.25) + 0.5·(π - 2·acos(0.5)).
+        let exact = 2.0 * 0.75f64.sqrt() + 0.5 * (std::f64::consts::PI - 2.0 * 0.5f64.acos());
+        assert!(
+            c > 2.0 && (c - exact).abs() / exact < 0.03,
+            "{c} vs {exact}"
+        );
+        let path = s.path(0, 1);
+        assert!(path.windows(2).all(|w| segment_free(&obs, w[0], w[1])));
+    }
+
+    #[test]
+    fn tour_on_a_circle_is_the_circle() {
+        // 12 points on a circle, shuffled; the best closed tour from the
+        // first visits them in angular order.
+        let n = 12;
+        let mut pts: Vec<[f64; 2]> = (0..n)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        let perm = [0, 7, 3, 10, 1, 5, 11, 2, 8, 4, 9, 6];
+        pts = perm.iter().map(|&k| pts[k]).collect();
+        let s = Surrogate::new(pts, &[]);
+        let cities: Vec<usize> = (1..n).collect();
+        let order = best_order(&s.cost, 0, &cities, 0);
+        let len = path_cost(&s.cost, 0, &order, 0);
+        let perfect = n as f64 * 2.0 * (std::f64::consts::PI / n as f64).sin();
+        assert!((len - perfect).abs() < 1e-9, "{len} vs {perfect}");
+    }
+}
