@@ -671,7 +671,7 @@ impl Builder<'_, '_> {
         s: &ir::SetShape,
         params: &[ParamRef],
     ) -> Result<Option<spec::GeomSpec>, Error> {
-        let mut one = |b: &mut Self, name: &str, e: ExprId| -> Result<KRef, Error> {
+        let one = |b: &mut Self, name: &str, e: ExprId| -> Result<KRef, Error> {
             b.point_kernel(name, &[&ir::Kernel {
                 expr: e,
                 params: params.to_vec(),

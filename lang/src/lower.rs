@@ -385,6 +385,17 @@ impl<'a> Lowerer<'a> {
         self.layout.nx = self.states.len();
         self.layout.nu = self.controls.len();
         self.layout.np = self.statics.len();
+        // definitions
+        for item in &file.items {
+            if let ast::ItemKind::Let(ld) = &item.kind {
+                let k = self.lets.len();
+                self.lets.push(LetDef {
+                    params: ld.params.as_ref().map(|ps| ps.iter().map(|p| p.name.clone()).collect()),
+                    body: &ld.body,
+                });
+                self.declare(&ld.name, Sym::Let(k));
+            }
+        }
         // label
         for item in &file.items {
             if let ast::ItemKind::Label(ld) = &item.kind {
@@ -403,14 +414,6 @@ impl<'a> Lowerer<'a> {
         // lets and sets (names only)
         for item in &file.items {
             match &item.kind {
-                ast::ItemKind::Let(ld) => {
-                    let k = self.lets.len();
-                    self.lets.push(LetDef {
-                        params: ld.params.as_ref().map(|ps| ps.iter().map(|p| p.name.clone()).collect()),
-                        body: &ld.body,
-                    });
-                    self.declare(&ld.name, Sym::Let(k));
-                }
                 ast::ItemKind::Set(sd) => {
                     let id = self.sets.len();
                     // placeholder, filled in pass 2
@@ -804,24 +807,19 @@ impl<'a> Lowerer<'a> {
                 None
             }
         };
-        let from_expr = match &ld.connexion {
-            ast::Connexion::Explicit(e) => Some(self.count_components(e)),
+        let from_expr = match (&ld.connexion, declared) {
+            (ast::Connexion::Explicit(e), None) => {
+                // dry run (labels cannot appear in their own definition)
+                let n_diags = self.diags.len();
+                let mut kb = KB::default();
+                let ctx = Ctx::Point { what: "the label connexion", smooth: false };
+                let n = self.lower_expr(e, ctx, &mut kb).comps().len();
+                self.diags.truncate(n_diags);
+                Some(n)
+            }
             _ => None,
         };
         match (declared, from_expr) {
-            (Some(d), Some(n)) if d != n => {
-                let span = match &ld.connexion {
-                    ast::Connexion::Explicit(e) => e.span,
-                    _ => ld.span,
-                };
-                self.emit(err(
-                    "E0104",
-                    format!("label `{}` is declared with {d} components but defined with {n}", ld.name.name),
-                    span,
-                    format!("{n} components"),
-                ));
-                d
-            }
             (Some(d), _) => d,
             (None, Some(n)) => n,
             (None, None) => {
@@ -833,18 +831,6 @@ impl<'a> Lowerer<'a> {
                 ));
                 0
             }
-        }
-    }
-
-    /// Number of scalar components of a label definition without lowering it.
-    fn count_components(&self, e: &Expr) -> usize {
-        match &e.kind {
-            ExprKind::Tuple(xs) | ExprKind::Array(xs) => xs.len(),
-            ExprKind::Name(n) => match self.syms.get(n) {
-                Some((Sym::Var { len, .. }, _)) => (*len).max(1),
-                _ => 1,
-            },
-            _ => 1,
         }
     }
 
@@ -1125,6 +1111,19 @@ impl<'a> Lowerer<'a> {
                 };
                 let v = self.lower_expr(e, ctx, &mut kb);
                 let comps = v.comps();
+                if comps.len() != self.label_dim {
+                    self.emit(err(
+                        "E0104",
+                        format!(
+                            "label `{}` is declared with {} components but defined with {}",
+                            ld.name.name,
+                            self.label_dim,
+                            comps.len()
+                        ),
+                        e.span,
+                        format!("{} component{}", comps.len(), if comps.len() == 1 { "" } else { "s" }),
+                    ));
+                }
                 let lslots: Vec<u32> = (0..self.label_dim).map(|k| self.layout.label(k)).collect();
                 let deps = self.g.var_deps_many(&comps);
                 if deps.iter().any(|d| lslots.contains(d)) {
@@ -2431,7 +2430,7 @@ impl<'a> Lowerer<'a> {
                 self.emit(err("E0119", format!("`{n}` is a set, not a number"), e.span, "a set").with_help(format!("use a functional such as `T[{n}[i]]`, or a membership `l(tf) in {n}[..]`")));
                 None
             }
-            Sym::Let(k) => self.expand_let(k, &[], e, ctx, kb),
+            Sym::Let(k) => self.expand_let(k, &[], &[], e, ctx, kb),
         }
     }
 
@@ -2500,7 +2499,7 @@ impl<'a> Lowerer<'a> {
         v.comps().get(k - 1).map(|x| Val::S(*x))
     }
 
-    fn expand_let(&mut self, k: usize, args: &[Val], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn expand_let(&mut self, k: usize, args: &[Val], arg_exprs: &[Expr], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
         let (params, body) = (self.lets[k].params.clone(), self.lets[k].body);
         let want = params.as_ref().map(|p| p.len()).unwrap_or(0);
         if want != args.len() {
@@ -2518,8 +2517,21 @@ impl<'a> Lowerer<'a> {
         }
         // arguments are bound by name; outer loop variables stay visible
         let saved = self.scopes.len();
-        for (p, a) in params.unwrap_or_default().iter().zip(args) {
-            self.scopes.push((p.clone(), Bound::Arg(a.clone())));
+        // an argument that is an index (loop variable or integer) stays one
+        let binds: Vec<Bound> = args
+            .iter()
+            .enumerate()
+            .map(|(i, a)| match arg_exprs.get(i).map(|x| &x.kind) {
+                Some(ExprKind::Int(n)) => Bound::Value(*n as i64),
+                Some(ExprKind::Name(n)) => match self.lookup_scope(n) {
+                    Some(b @ (Bound::Loop(_) | Bound::Value(_))) => b,
+                    _ => Bound::Arg(a.clone()),
+                },
+                _ => Bound::Arg(a.clone()),
+            })
+            .collect();
+        for (p, b) in params.unwrap_or_default().iter().zip(binds) {
+            self.scopes.push((p.clone(), b));
         }
         self.let_depth += 1;
         let v = self.try_expr(body, ctx, kb);
@@ -2898,7 +2910,22 @@ impl<'a> Lowerer<'a> {
             _ => {
                 let score = constant(self, &args[0], "a score")?;
                 if args.len() == 3 {
-                    let rate = point(self, &args[1], "a return rate")?;
+                    // the second argument is `R[C[i]](rate)` (of the same city) or a rate
+                    let rate_expr = match &args[1].kind {
+                        ExprKind::Call { callee, args: rargs } if rargs.len() == 1 => match &callee.kind {
+                            ExprKind::Index { base, indices } if base.as_name() == Some("R") && !self.syms.contains_key("R") => {
+                                let same = indices.len() == 1 && indices[0] == **target;
+                                if !same {
+                                    self.emit(err("E0119", "the return in `S[..](score, R[..](rate), threshold)` must be of the same city", args[1].span, "another city"));
+                                    return None;
+                                }
+                                &rargs[0]
+                            }
+                            _ => &args[1],
+                        },
+                        _ => &args[1],
+                    };
+                    let rate = point(self, rate_expr, "a return rate")?;
                     let th = constant(self, &args[2], "a return threshold")?;
                     FunctionalKind::Score { score, rate: Some(rate), threshold: Some(th) }
                 } else {
@@ -2946,7 +2973,7 @@ impl<'a> Lowerer<'a> {
             for a in args {
                 vals.push(self.try_expr(a, ctx, kb)?);
             }
-            return self.expand_let(k, &vals, e, ctx, kb);
+            return self.expand_let(k, &vals, args, e, ctx, kb);
         }
         if let Some((sym, _)) = self.syms.get(name).cloned() {
             self.emit(err("E0119", format!("`{name}` is a {} and cannot be called", sym_kind(&sym)), callee.span, "not a function"));

@@ -9,6 +9,7 @@
 //! * sequenced (visiting order + multi-phase dwell problem): not built yet.
 
 pub mod direct;
+pub mod guess;
 pub mod order;
 
 use std::time::Duration;
@@ -157,6 +158,34 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
     })
 }
 
+/// The direct strategy with no user guess: hints are read off the kernels,
+/// a visiting order is searched on the obstacle-aware surrogate, and the
+/// first stage starts from a trajectory along that order at
+/// `speed_fraction` of the speed limit, on a uniform mesh of about one
+/// interval per `step` time units (unless `opts.solve.mesh` is set).
+/// Returns the outcome and the seeded order (`(family, member)` pairs).
+pub fn solve_direct_seeded(
+    problem: &Problem,
+    opts: &DirectOptions,
+    step: f64,
+    speed_fraction: f64,
+) -> Result<(Outcome, Vec<(usize, usize)>), StrategyError> {
+    let hints = guess::infer_hints(problem)?;
+    let mut opts = opts.clone();
+    let mut order = Vec::new();
+    if let Some(seed) = guess::seed(problem, &hints, speed_fraction) {
+        let t0 = problem.t0.0;
+        opts.solve.guess = Guess::Function(seed.guess.clone());
+        opts.solve.times_guess = Some(vec![(t0, t0 + seed.tf)]);
+        if opts.solve.mesh.is_empty() {
+            let n = (seed.tf / step.max(1e-9)).ceil().clamp(20.0, 4000.0) as usize;
+            opts.solve.mesh = vec![crate::Mesh::uniform(n)];
+        }
+        order = seed.order;
+    }
+    Ok((solve_direct(problem, &opts)?, order))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -272,7 +301,11 @@ mod tests {
                     index: 1,
                     params: vec![2.0, 0.0, 0.5],
                     window: None,
-                    geometry: None,
+                    geometry: Some(Geometry::Ellipse {
+                        center: [2.0, 0.0],
+                        axes: [0.5, 0.5],
+                        angle: 0.0,
+                    }),
                 }],
                 coords: vec![0, 1],
             }],
@@ -377,5 +410,34 @@ mod tests {
         );
         assert!(out.report.functionals[0] >= 1.0 - 1e-6);
         eprintln!("one-city direct: tf = {tf}, stages = {}", out.stages.len());
+    }
+
+    #[test]
+    fn hints_are_read_off_the_kernels() {
+        let h = guess::infer_hints(&one_city()).unwrap();
+        assert_eq!(h.position, Some([0, 1]));
+        assert_eq!(h.velocity, None);
+        assert_eq!(h.position_rate, Some([0, 1]));
+        assert_eq!(h.start, Some([0.0, 0.0]));
+        assert_eq!(h.end, Some([0.0, 0.0]));
+        assert_eq!(h.lower_bounds, vec![Some(1.0)]);
+        let s = h.max_speed.unwrap();
+        assert!((s - 1.0).abs() < 1e-9, "{s}");
+    }
+
+    #[test]
+    fn seeded_direct_strategy_needs_no_user_guess() {
+        let p = one_city();
+        let mut opts = DirectOptions::default();
+        opts.solve.scheme = crate::Scheme::Trapezoidal;
+        let (out, order) = solve_direct_seeded(&p, &opts, 0.05, 0.7).unwrap();
+        assert_eq!(order, vec![(0, 0)]);
+        let tf = out.solution.phases[0].tf;
+        assert!(
+            out.report.verified,
+            "{:?}",
+            out.report.failures().collect::<Vec<_>>()
+        );
+        assert!((tf - 4.0).abs() < 1e-3, "tf = {tf}");
     }
 }
