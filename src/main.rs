@@ -10,7 +10,11 @@ use std::process::ExitCode;
 use tgx_lang::driver;
 
 #[derive(Parser)]
-#[command(name = "tgxc", version, about = "Compiler for the T-graph modeling language (.tgx)")]
+#[command(
+    name = "tgxc",
+    version,
+    about = "Compiler for the T-graph modeling language (.tgx)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -36,14 +40,23 @@ enum Command {
         message_format: MessageFormat,
     },
     /// Print the syntax tree (debugging).
-    Ast {
-        file: String,
-    },
+    Ast { file: String },
     /// Print the lowered IR (debugging).
     Ir {
         file: String,
         #[arg(long)]
         data: Option<String>,
+    },
+    /// Write a Cargo crate of generated Rust for the model (tgx-codegen).
+    Build {
+        /// The model file (.tgx).
+        file: String,
+        /// The directory to write the crate into.
+        #[arg(short, long)]
+        out: String,
+        /// Write into a non-empty directory.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -57,6 +70,13 @@ fn main() -> ExitCode {
         } => check(&file, data.as_deref(), message_format),
         Command::Ast { file } => ast(&file),
         Command::Ir { file, data } => ir(&file, data.as_deref()),
+        Command::Build { file, out, force } => {
+            let mut args = vec![file, "-o".to_string(), out];
+            if force {
+                args.push("--force".to_string());
+            }
+            ExitCode::from(tgx_codegen::cli_build(&args) as u8)
+        }
     }
 }
 
@@ -123,7 +143,11 @@ fn ast(file: &str) -> ExitCode {
     let bytes = match std::fs::read(file) {
         Ok(b) => b,
         Err(e) => {
-            let _ = writeln!(std::io::stderr(), "error[{}]: cannot read `{file}`: {e}", driver::E_IO);
+            let _ = writeln!(
+                std::io::stderr(),
+                "error[{}]: cannot read `{file}`: {e}",
+                driver::E_IO
+            );
             return ExitCode::from(1);
         }
     };
@@ -134,7 +158,11 @@ fn ast(file: &str) -> ExitCode {
         }
         Err(d) => {
             let text = String::from_utf8_lossy(&bytes);
-            let _ = write!(std::io::stderr(), "{}", tgx_lang::diag::render(&d, file, &text));
+            let _ = write!(
+                std::io::stderr(),
+                "{}",
+                tgx_lang::diag::render(&d, file, &text)
+            );
             ExitCode::from(1)
         }
     }

@@ -126,7 +126,8 @@ pub(crate) fn substitute(
                 if a2 == a {
                     id
                 } else {
-                    g.apply(op, &[a2]).map_err(|e| Error::Internal(e.to_string()))?
+                    g.apply(op, &[a2])
+                        .map_err(|e| Error::Internal(e.to_string()))?
                 }
             }
             Node::Binary(op, a, b) => {
@@ -163,6 +164,15 @@ fn src(p: &ParamRef) -> Src {
         ParamRef::Data { data, index } => Src::Data {
             data: *data,
             index: index.iter().map(index_term).collect(),
+        },
+        ParamRef::DataWrapped {
+            data,
+            index,
+            wrap_dim,
+        } => Src::DataWrapped {
+            data: *data,
+            index: index.iter().map(index_term).collect(),
+            wrap_dim: *wrap_dim,
         },
         ParamRef::LoopValue(l) => Src::Loop(*l),
         ParamRef::Size(s) => Src::Size(*s),
@@ -209,6 +219,15 @@ fn member_param(p: &ParamRef, index: Option<ir::LoopId>, member: ir::IndexTerm) 
         ParamRef::Data { data, index } => ParamRef::Data {
             data: *data,
             index: index.iter().map(sub).collect(),
+        },
+        ParamRef::DataWrapped {
+            data,
+            index,
+            wrap_dim,
+        } => ParamRef::DataWrapped {
+            data: *data,
+            index: index.iter().map(sub).collect(),
+            wrap_dim: *wrap_dim,
         },
         ParamRef::LoopValue(x) if *x == l => match member {
             ir::IndexTerm {
@@ -344,7 +363,11 @@ impl Builder<'_, '_> {
         let mut outs = Vec::new();
         for k in ks {
             // Renumber this kernel's params into the shared list.
-            let map: Vec<u32> = k.params.iter().map(|p| intern_param(&mut params, p)).collect();
+            let map: Vec<u32> = k
+                .params
+                .iter()
+                .map(|p| intern_param(&mut params, p))
+                .collect();
             let e = substitute(&mut self.g, &[k.expr], |g, n| {
                 Ok(match n {
                     Node::Param(j) => map.get(j as usize).map(|&q| g.param(q)),
@@ -430,13 +453,35 @@ impl Builder<'_, '_> {
         // Path constraints: loop-free ones (and connexion residuals) in one
         // kernel, looped ones one kernel each.
         let mut path = Vec::new();
-        let free: Vec<&ir::PathConstraint> = m.path.iter().filter(|p| p.loops.is_empty()).collect();
+        // `sqrt(A) - c <= 0` becomes `A - c·|c| <= 0`: the same set (for
+        // `c < 0` both are empty), but smooth where `A = 0`, e.g. a speed
+        // bound at rest (SOLVING.md §5: the norm's square root at zero
+        // velocity has no derivative).
+        let squared: Vec<ir::PathConstraint> = m
+            .path
+            .iter()
+            .map(|p| {
+                let mut p = p.clone();
+                if p.lo == f64::NEG_INFINITY && p.hi == 0.0 {
+                    p.g.expr = square_root_bound(&mut self.g, p.g.expr);
+                }
+                p
+            })
+            .collect();
+        let m_path = &squared;
+        let free: Vec<&ir::PathConstraint> = m_path.iter().filter(|p| p.loops.is_empty()).collect();
         if !free.is_empty() || !extra_eq.is_empty() {
             let mut ks: Vec<&ir::Kernel> = free.iter().map(|p| &p.g).collect();
             ks.extend(extra_eq.iter().copied());
             let mut lo: Vec<f64> = free.iter().map(|p| p.lo).collect();
             let mut hi: Vec<f64> = free.iter().map(|p| p.hi).collect();
-            let mut names: Vec<String> = free.iter().map(|p| m.show(&p.g)).collect();
+            // Names from the model as written (before the squaring rewrite).
+            let mut names: Vec<String> = m
+                .path
+                .iter()
+                .filter(|p| p.loops.is_empty())
+                .map(|p| m.show(&p.g))
+                .collect();
             for k in &extra_eq {
                 lo.push(0.0);
                 hi.push(0.0);
@@ -450,13 +495,17 @@ impl Builder<'_, '_> {
                 names,
             });
         }
-        for p in m.path.iter().filter(|p| !p.loops.is_empty()) {
+        for (p, orig) in m_path
+            .iter()
+            .zip(&m.path)
+            .filter(|(p, _)| !p.loops.is_empty())
+        {
             path.push(spec::PathSpec {
                 g: self.point_kernel("path", &[&p.g])?,
                 loops: p.loops.clone(),
                 lo: vec![p.lo],
                 hi: vec![p.hi],
-                names: vec![m.show(&p.g)],
+                names: vec![m.show(&orig.g)],
             });
         }
 
@@ -469,11 +518,22 @@ impl Builder<'_, '_> {
                 ir::Role::Forbid => SetRole::Forbidden,
                 ir::Role::Region => continue,
             };
+            if s.phi_max_over.is_some() {
+                // FIXME(codegen): needs a run-time max over the vertex loop
+                // (one edge kernel per vertex) in the runtime's SetFamily.
+                return Err(Error::Unsupported(format!(
+                    "`{}`: a polygon with a data-sized vertex table",
+                    s.name
+                )));
+            }
             let base = format!("phi_{}", crate::names::ident_fragment(&s.name));
-            let phi = self.point_kernel(&base, &[&ir::Kernel {
-                expr: s.phi,
-                params: s.params.clone(),
-            }])?;
+            let phi = self.point_kernel(
+                &base,
+                &[&ir::Kernel {
+                    expr: s.phi,
+                    params: s.params.clone(),
+                }],
+            )?;
             let window = match s.window {
                 Some((a, b)) => Some((
                     self.kernel("window_lo", vec![a], 0, &s.params)?,
@@ -595,7 +655,10 @@ impl Builder<'_, '_> {
                             ir::Extent::Size(s) => spec::Extent::Size(*s),
                         })
                         .collect(),
-                    default: d.default.as_ref().map(|v| (v.shape.clone(), v.values.clone())),
+                    default: d
+                        .default
+                        .as_ref()
+                        .map(|v| (v.shape.clone(), v.values.clone())),
                 })
                 .collect(),
             loops: m
@@ -652,7 +715,8 @@ impl Builder<'_, '_> {
                 }
                 Node::Unary(op, a) => {
                     let a = get(a);
-                    g.apply(op, &[a]).map_err(|e| Error::Internal(e.to_string()))?
+                    g.apply(op, &[a])
+                        .map_err(|e| Error::Internal(e.to_string()))?
                 }
                 Node::Binary(op, a, b) => {
                     let (a, b) = (get(a), get(b));
@@ -672,17 +736,22 @@ impl Builder<'_, '_> {
         params: &[ParamRef],
     ) -> Result<Option<spec::GeomSpec>, Error> {
         let one = |b: &mut Self, name: &str, e: ExprId| -> Result<KRef, Error> {
-            b.point_kernel(name, &[&ir::Kernel {
-                expr: e,
-                params: params.to_vec(),
-            }])
+            b.point_kernel(
+                name,
+                &[&ir::Kernel {
+                    expr: e,
+                    params: params.to_vec(),
+                }],
+            )
         };
         Ok(match s {
-            ir::SetShape::Ball { center, radius } if center.len() == 2 => Some(spec::GeomSpec::Ellipse {
-                center: [one(self, "geom", center[0])?, one(self, "geom", center[1])?],
-                axes: [one(self, "geom", *radius)?, one(self, "geom", *radius)?],
-                angle: None,
-            }),
+            ir::SetShape::Ball { center, radius } if center.len() == 2 => {
+                Some(spec::GeomSpec::Ellipse {
+                    center: [one(self, "geom", center[0])?, one(self, "geom", center[1])?],
+                    axes: [one(self, "geom", *radius)?, one(self, "geom", *radius)?],
+                    angle: None,
+                })
+            }
             ir::SetShape::Ellipse {
                 center,
                 axes,
@@ -695,10 +764,12 @@ impl Builder<'_, '_> {
                     None => None,
                 },
             }),
-            ir::SetShape::Box { lo, hi } if lo.len() == 2 && hi.len() == 2 => Some(spec::GeomSpec::Box {
-                lo: [one(self, "geom", lo[0])?, one(self, "geom", lo[1])?],
-                hi: [one(self, "geom", hi[0])?, one(self, "geom", hi[1])?],
-            }),
+            ir::SetShape::Box { lo, hi } if lo.len() == 2 && hi.len() == 2 => {
+                Some(spec::GeomSpec::Box {
+                    lo: [one(self, "geom", lo[0])?, one(self, "geom", lo[1])?],
+                    hi: [one(self, "geom", hi[0])?, one(self, "geom", hi[1])?],
+                })
+            }
             _ => None,
         })
     }
@@ -804,8 +875,11 @@ impl Builder<'_, '_> {
                     let x = self.input(&mut inputs, EndIn::Functional(*f));
                     match &m.functionals[*f].kind {
                         ir::FunctionalKind::Score { score, .. } => {
-                            let map: Vec<u32> =
-                                score.params.iter().map(|p| intern_param(&mut params, p)).collect();
+                            let map: Vec<u32> = score
+                                .params
+                                .iter()
+                                .map(|p| intern_param(&mut params, p))
+                                .collect();
                             let s = substitute(&mut self.g, &[score.expr], |g, n| {
                                 Ok(match n {
                                     Node::Param(j) => map.get(j as usize).map(|&q| g.param(q)),
@@ -824,7 +898,11 @@ impl Builder<'_, '_> {
                         ));
                     };
                     let hk = &h[*index];
-                    let map: Vec<u32> = hk.params.iter().map(|p| intern_param(&mut params, p)).collect();
+                    let map: Vec<u32> = hk
+                        .params
+                        .iter()
+                        .map(|p| intern_param(&mut params, p))
+                        .collect();
                     let e = substitute(&mut self.g, &[hk.expr], |g, n| {
                         Ok(match n {
                             Node::Param(j) => map.get(j as usize).map(|&q| g.param(q)),
@@ -931,14 +1009,26 @@ impl Builder<'_, '_> {
                 _ => None,
             })
         })?[0];
-        if self.g.var_deps(f).iter().any(|&s| s as usize >= local.len()) {
-            return Err(Error::Internal("endpoint piece with an unmapped variable".into()));
+        if self
+            .g
+            .var_deps(f)
+            .iter()
+            .any(|&s| s as usize >= local.len())
+        {
+            return Err(Error::Internal(
+                "endpoint piece with an unmapped variable".into(),
+            ));
         }
         // A piece that is identically zero (e.g. all sums split off) adds nothing.
         if self.g.as_const(f) == Some(0.0) && !sums.is_empty() {
             return Ok(());
         }
-        let kref = self.kernel(if group == 0 { "objective" } else { "endpoint" }, vec![f], local.len(), &params)?;
+        let kref = self.kernel(
+            if group == 0 { "objective" } else { "endpoint" },
+            vec![f],
+            local.len(),
+            &params,
+        )?;
         pieces.push(spec::PieceSpec {
             f: kref,
             inputs: local,
@@ -962,4 +1052,19 @@ fn input_slot(inputs: &mut Vec<EndIn>, i: EndIn) -> u32 {
             (inputs.len() - 1) as u32
         }
     }
+}
+
+/// `sqrt(A) - c` with `c` free of variables → `A - c·|c|`; anything else
+/// unchanged.
+fn square_root_bound(g: &mut Graph, e: ExprId) -> ExprId {
+    if let Node::Binary(Op::Sub, a, c) = *g.node(e) {
+        if let Node::Unary(Op::Sqrt, inner) = *g.node(a) {
+            if g.var_deps(c).is_empty() {
+                let ac = g.abs(c);
+                let cc = g.mul(c, ac);
+                return g.sub(inner, cc);
+            }
+        }
+    }
+    e
 }

@@ -12,11 +12,7 @@ pub fn check_source(src: &str) -> Result<ir::Model, Vec<tgx_lang::Diagnostic>> {
     let lowered = lower::lower(&file, None);
     match lowered.model {
         Some(m) => Ok(m),
-        None => Err(lowered
-            .diags
-            .into_iter()
-            .filter(|d| d.is_error())
-            .collect()),
+        None => Err(lowered.diags.into_iter().filter(|d| d.is_error()).collect()),
     }
 }
 
@@ -43,10 +39,15 @@ fn write(path: &Path, text: &str) -> Result<(), Error> {
 }
 
 /// Generates the model's module into `out_dir/<module>.rs` and returns that path.
-pub fn compile_to(model_path: impl AsRef<Path>, out_dir: impl AsRef<Path>) -> Result<PathBuf, Error> {
+pub fn compile_to(
+    model_path: impl AsRef<Path>,
+    out_dir: impl AsRef<Path>,
+) -> Result<PathBuf, Error> {
     let m = load_model(model_path.as_ref())?;
     let src = emit::model_source(&m)?;
-    let out = out_dir.as_ref().join(format!("{}.rs", emit::module_name(&m)));
+    let out = out_dir
+        .as_ref()
+        .join(format!("{}.rs", emit::module_name(&m)));
     write(&out, &src)?;
     Ok(out)
 }
@@ -64,7 +65,9 @@ pub fn compile(model_path: impl AsRef<Path>) -> Result<PathBuf, Error> {
 
 /// Where the generated crate finds `tgx-runtime`: this workspace's copy.
 fn runtime_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("runtime")
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("runtime")
 }
 
 fn toml_str(s: &str) -> String {
@@ -86,7 +89,11 @@ fn toml_str(s: &str) -> String {
 /// (`src/main.rs`: reads a JSON data file, builds the problem and prints its
 /// summary). Refuses a non-empty `out_dir` unless `overwrite`; writes
 /// nothing outside `out_dir`.
-pub fn build_crate(model_path: impl AsRef<Path>, out_dir: impl AsRef<Path>, overwrite: bool) -> Result<(), Error> {
+pub fn build_crate(
+    model_path: impl AsRef<Path>,
+    out_dir: impl AsRef<Path>,
+    overwrite: bool,
+) -> Result<(), Error> {
     let model_path = model_path.as_ref();
     let dir = out_dir.as_ref();
     let m = load_model(model_path)?;
@@ -121,7 +128,10 @@ pub fn build_crate(model_path: impl AsRef<Path>, out_dir: impl AsRef<Path>, over
         &format!("{src}\npub use {module}::*;\n"),
     )?;
     let lib = crate_name.replace('-', "_");
-    write(&dir.join("src").join("main.rs"), &main_source(&lib, &m.name))?;
+    write(
+        &dir.join("src").join("main.rs"),
+        &main_source(&lib, &m.name),
+    )?;
     if let Ok(text) = std::fs::read_to_string(model_path) {
         write(&dir.join("model.tgx"), &text)?;
     }
@@ -184,7 +194,9 @@ pub fn cli_build(args: &[String]) -> i32 {
             "-o" | "--out" => out = it.next().cloned(),
             "-f" | "--force" => force = true,
             s if s.starts_with('-') => {
-                eprintln!("error: unknown option `{s}`\nusage: tgxc build MODEL.tgx -o DIR [--force]");
+                eprintln!(
+                    "error: unknown option `{s}`\nusage: tgxc build MODEL.tgx -o DIR [--force]"
+                );
                 return 2;
             }
             s => model = Some(s.to_string()),

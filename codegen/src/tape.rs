@@ -85,7 +85,11 @@ impl TapeFn {
         if params.len() != self.nparam {
             return Err(self.err(
                 what,
-                format!("params have length {}, expected {}", params.len(), self.nparam),
+                format!(
+                    "params have length {}, expected {}",
+                    params.len(),
+                    self.nparam
+                ),
             ));
         }
         Ok(())
@@ -160,7 +164,8 @@ pub fn spec(ir: &ir::Model) -> Result<spec::Spec, Error> {
 
 /// [`spec`] with options.
 pub fn spec_with(ir: &ir::Model, opts: Options) -> Result<spec::Spec, Error> {
-    let mut factory = |g: &Graph, k: &KDef| -> Result<Kernel, Error> { Ok(Arc::new(TapeFn::new(g, k))) };
+    let mut factory =
+        |g: &Graph, k: &KDef| -> Result<Kernel, Error> { Ok(Arc::new(TapeFn::new(g, k))) };
     Ok(plan::build(ir, opts, &mut factory)?.spec)
 }
 
@@ -189,4 +194,9 @@ pub fn data_of_file(file: &tgx_lang::data::DataFile) -> Data {
 pub fn problem(ir: &ir::Model, data: &Instance) -> Result<Problem, Error> {
     let spec = spec(ir)?;
     spec.instantiate(&data_of(ir, data)).map_err(Error::Data)
+}
+
+/// The problem instance of a checked model for a runtime data set.
+pub fn problem_from_data(ir: &ir::Model, data: &Data) -> Result<Problem, Error> {
+    spec(ir)?.instantiate(data).map_err(Error::Data)
 }

@@ -24,13 +24,20 @@ fn main() {
     let mut registry = String::from("/// (model file, spec constructor) of every generated model.\npub const GENERATED: &[(&str, fn() -> ::tgx_runtime::tgraph::spec::Spec)] = &[\n");
     let mut skipped = String::from("/// Models the emitter does not support yet, with the reason.\npub const SKIPPED: &[(&str, &str)] = &[\n");
     for (k, (dir, f)) in files.iter().enumerate() {
-        let rel = format!("{dir}/{}", f.file_name().unwrap_or_default().to_string_lossy());
+        let rel = format!(
+            "{dir}/{}",
+            f.file_name().unwrap_or_default().to_string_lossy()
+        );
         let sub = out.join(format!("m{k}"));
         let _ = std::fs::create_dir_all(&sub);
         match tgx_codegen::compile_to(f, &sub) {
             Ok(path) => {
                 let module = module_of(&path);
-                let _ = writeln!(all, "pub mod m{k} {{ include!({:?}); }}", path.display().to_string());
+                let _ = writeln!(
+                    all,
+                    "pub mod m{k} {{ include!({:?}); }}",
+                    path.display().to_string()
+                );
                 let _ = writeln!(registry, "    ({rel:?}, m{k}::{module}::spec),");
                 println!("cargo:rerun-if-changed={}", f.display());
             }
@@ -49,5 +56,8 @@ fn main() {
 }
 
 fn module_of(path: &Path) -> String {
-    path.file_stem().unwrap_or_default().to_string_lossy().into_owned()
+    path.file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned()
 }

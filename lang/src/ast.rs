@@ -454,7 +454,13 @@ fn dump_item(out: &mut String, it: &Item) {
     let sp = it.span;
     match &it.kind {
         ItemKind::Time(t) => {
-            let _ = write!(out, "time {} in [{}, {}]", t.var.name, sx(&t.start), sx(&t.end));
+            let _ = write!(
+                out,
+                "time {} in [{}, {}]",
+                t.var.name,
+                sx(&t.start),
+                sx(&t.end)
+            );
             for f in &t.free {
                 let _ = write!(out, ", {} free", f.name.name);
                 if let Some(b) = &f.bounds {
@@ -517,7 +523,10 @@ fn dump_item(out: &mut String, it: &Item) {
                 None => String::new(),
                 Some(ps) => format!(
                     "({})",
-                    ps.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
+                    ps.iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             };
             let _ = writeln!(out, "let {}{params} = {} @{sp:?}", l.name.name, sx(&l.body));

@@ -66,6 +66,16 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
         };
         let mut unknown = false;
         let mut members = Vec::new();
+        // one tape for every number the shape and window need
+        let mut outs = crate::lower::shape_exprs(&s.shape);
+        if let Some((a, b)) = s.window {
+            outs.extend([a, b]);
+        }
+        let pos: std::collections::HashMap<ExprId, usize> =
+            outs.iter().enumerate().map(|(k, e)| (*e, k)).collect();
+        let tape = tgx_sym::Tape::compile(&g, &outs);
+        let mut ws = tgx_sym::Workspace::new();
+        let mut vals = vec![0.0; outs.len()];
         for v in lo..=hi {
             if let Some(l) = s.index {
                 loop_values[l] = v;
@@ -73,7 +83,13 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
             let Some(params) = inst.params(&s.params, &loop_values) else {
                 continue;
             };
-            let ev = |e: &ExprId| g.eval(*e, &vars, &params).ok();
+            let fast = tape.eval(&mut ws, &vars, &params, &mut vals).is_ok();
+            let ev = |e: &ExprId| -> Option<f64> {
+                match (fast, pos.get(e)) {
+                    (true, Some(&k)) => Some(vals[k]),
+                    _ => g.eval(*e, &vars, &params).ok(),
+                }
+            };
             let shape = match to_shape(&s.shape, &ev) {
                 Some(Ok(sh)) => sh,
                 Some(Err(msg)) => {
@@ -180,14 +196,23 @@ fn describe(s: &Shape) -> String {
 }
 
 fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diagnostic>) {
-    cities.sort_by(|a, b| a.lo.first().unwrap_or(&0.0).total_cmp(b.lo.first().unwrap_or(&0.0)));
+    cities.sort_by(|a, b| {
+        a.lo.first()
+            .unwrap_or(&0.0)
+            .total_cmp(b.lo.first().unwrap_or(&0.0))
+    });
     let mut reported = 0usize;
     let mut extra = 0usize;
     let mut touching = 0usize;
     for i in 0..cities.len() {
         for j in i + 1..cities.len() {
             let (a, b) = (&cities[i], &cities[j]);
-            if b.lo.first() > a.hi.first().map(|h| h + geom::TOL * (1.0 + h.abs())).as_ref() {
+            if b.lo.first()
+                > a.hi
+                    .first()
+                    .map(|h| h + geom::TOL * (1.0 + h.abs()))
+                    .as_ref()
+            {
                 break;
             }
             if !boxes_meet(a, b) {
@@ -206,24 +231,39 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
                         continue;
                     }
                     reported += 1;
-                    let (na, nb) = (member_name(m, a.set, a.value), member_name(m, b.set, b.value));
+                    let (na, nb) = (
+                        member_name(m, a.set, a.value),
+                        member_name(m, b.set, b.value),
+                    );
                     let mut d = Diagnostic::error(
                         "E0114",
                         format!("cities {na} and {nb} overlap"),
                         spans.get(a.set).copied().unwrap_or_default(),
                         "overlapping cities",
                     )
-                    .with_note(format!("{na} = {}, {nb} = {}", describe(&a.shape), describe(&b.shape)))
-                    .with_help("the T-graph formulation needs disjoint cities: shrink or move one of them");
+                    .with_note(format!(
+                        "{na} = {}, {nb} = {}",
+                        describe(&a.shape),
+                        describe(&b.shape)
+                    ))
+                    .with_help(
+                        "the T-graph formulation needs disjoint cities: shrink or move one of them",
+                    );
                     if a.set != b.set {
-                        d = d.with_secondary(spans.get(b.set).copied().unwrap_or_default(), "the other city");
+                        d = d.with_secondary(
+                            spans.get(b.set).copied().unwrap_or_default(),
+                            "the other city",
+                        );
                     }
                     out.push(d);
                 }
                 Relation::Touching => {
                     touching += 1;
                     if touching <= MAX_REPORTED {
-                        let (na, nb) = (member_name(m, a.set, a.value), member_name(m, b.set, b.value));
+                        let (na, nb) = (
+                            member_name(m, a.set, a.value),
+                            member_name(m, b.set, b.value),
+                        );
                         out.push(
                             Diagnostic::warning(
                                 "W0151",
@@ -231,7 +271,11 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
                                 spans.get(a.set).copied().unwrap_or_default(),
                                 "cities meet on their boundaries",
                             )
-                            .with_note(format!("{na} = {}, {nb} = {}", describe(&a.shape), describe(&b.shape))),
+                            .with_note(format!(
+                                "{na} = {}, {nb} = {}",
+                                describe(&a.shape),
+                                describe(&b.shape)
+                            )),
                         );
                     }
                 }
@@ -240,7 +284,8 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
     }
     if extra > 0 {
         if let Some(last) = out.iter_mut().rev().find(|d| d.code == "E0114") {
-            last.notes.push(format!("{extra} more overlapping pairs are not shown"));
+            last.notes
+                .push(format!("{extra} more overlapping pairs are not shown"));
         }
     }
 }
@@ -252,7 +297,13 @@ fn boxes_meet(a: &Member, b: &Member) -> bool {
     })
 }
 
-fn containment(m: &Model, cities: &[Member], forbids: &[Member], spans: &[Span], out: &mut Vec<Diagnostic>) {
+fn containment(
+    m: &Model,
+    cities: &[Member],
+    forbids: &[Member],
+    spans: &[Span],
+    out: &mut Vec<Diagnostic>,
+) {
     let mut reported = 0usize;
     let mut pairs = 0usize;
     for c in cities {
@@ -261,7 +312,8 @@ fn containment(m: &Model, cities: &[Member], forbids: &[Member], spans: &[Span],
             if pairs > 10_000_000 || reported >= MAX_REPORTED {
                 return;
             }
-            let inside_box = (0..c.lo.len()).all(|k| f.lo[k] <= c.lo[k] + 1e-9 && c.hi[k] <= f.hi[k] + 1e-9);
+            let inside_box =
+                (0..c.lo.len()).all(|k| f.lo[k] <= c.lo[k] + 1e-9 && c.hi[k] <= f.hi[k] + 1e-9);
             if !inside_box {
                 continue;
             }
@@ -272,7 +324,10 @@ fn containment(m: &Model, cities: &[Member], forbids: &[Member], spans: &[Span],
             }
             if geom::inside(&c.shape, &f.shape) == Inside::Yes {
                 reported += 1;
-                let (nc, nf) = (member_name(m, c.set, c.value), member_name(m, f.set, f.value));
+                let (nc, nf) = (
+                    member_name(m, c.set, c.value),
+                    member_name(m, f.set, f.value),
+                );
                 out.push(
                     Diagnostic::error(
                         "E0115",
@@ -280,8 +335,15 @@ fn containment(m: &Model, cities: &[Member], forbids: &[Member], spans: &[Span],
                         spans.get(c.set).copied().unwrap_or_default(),
                         "this city cannot be visited",
                     )
-                    .with_secondary(spans.get(f.set).copied().unwrap_or_default(), "the forbidden set")
-                    .with_note(format!("{nc} = {}, {nf} = {}", describe(&c.shape), describe(&f.shape))),
+                    .with_secondary(
+                        spans.get(f.set).copied().unwrap_or_default(),
+                        "the forbidden set",
+                    )
+                    .with_note(format!(
+                        "{nc} = {}, {nf} = {}",
+                        describe(&c.shape),
+                        describe(&f.shape)
+                    )),
                 );
             }
         }
@@ -296,7 +358,11 @@ fn to_shape(s: &SetShape, ev: &dyn Fn(&ExprId) -> Option<f64>) -> Option<Result<
             center: vec(center)?,
             radius: ev(radius)?,
         },
-        SetShape::Ellipse { center, axes, angle } => {
+        SetShape::Ellipse {
+            center,
+            axes,
+            angle,
+        } => {
             let c = vec(center)?;
             let a = vec(axes)?;
             if a.iter().any(|x| *x <= 0.0) {

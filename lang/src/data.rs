@@ -273,11 +273,7 @@ pub fn loc_of(text: &str, byte: usize) -> DataLoc {
     let line = before.matches('\n').count() + 1;
     let line_start = before.rfind('\n').map(|p| p + 1).unwrap_or(0);
     let column = before[line_start..].chars().count() + 1;
-    DataLoc {
-        line,
-        column,
-        byte,
-    }
+    DataLoc { line, column, byte }
 }
 
 /// One extent of a declared data shape.
@@ -468,7 +464,8 @@ mod tests {
     fn malformed_json_names_line_and_column() {
         let e = parse_data("inst.json", "{\n  \"N\": 3,\n  \"r\": [1, 2,, 3]\n}").unwrap_err();
         assert_eq!(e.path, "inst.json");
-        assert_eq!((e.loc.line, e.loc.column, e.loc.byte), (3, 13, 24));
+        // serde_json points at the second comma
+        assert_eq!((e.loc.line, e.loc.column, e.loc.byte), (3, 14, 25));
         assert!(e.message.starts_with("malformed JSON: expected value"));
     }
 
@@ -528,7 +525,13 @@ mod tests {
         );
         // empty arrays match a zero leading extent
         let mut env = SizeEnv::default();
-        match_shape("obs", &[Dim::Size("M".into()), Dim::Fixed(2)], &[0], &mut env).unwrap();
+        match_shape(
+            "obs",
+            &[Dim::Size("M".into()), Dim::Fixed(2)],
+            &[0],
+            &mut env,
+        )
+        .unwrap();
         assert_eq!(env.get("M"), Some(0));
     }
 

@@ -426,9 +426,14 @@ mod tests {
     #[test]
     fn renders_like_rustc() {
         let src = "problem p\ndynamics { x1' = x3 x2' = x4 }\n";
-        let d = Diagnostic::error("E0011", "expected `;`", Span::new(30, 31), "expected `;` here")
-            .with_help("end each statement with `;`")
-            .with_secondary(Span::new(20, 29), "after this statement");
+        let d = Diagnostic::error(
+            "E0011",
+            "expected `;`",
+            Span::new(30, 31),
+            "expected `;` here",
+        )
+        .with_help("end each statement with `;`")
+        .with_secondary(Span::new(20, 29), "after this statement");
         let text = render(&[d], "m.tgx", src);
         assert_eq!(
             text,
@@ -449,7 +454,11 @@ mod tests {
         let d = Diagnostic::error("E0004", "m", Span::new(2, 100), "");
         let text = render(&[d], "f", src);
         assert!(text.contains("f:1:2"), "{text}");
-        let j = to_json(&[Diagnostic::error("E0004", "m", Span::new(50, 60), "x")], "f", src);
+        let j = to_json(
+            &[Diagnostic::error("E0004", "m", Span::new(50, 60), "x")],
+            "f",
+            src,
+        );
         let v: serde_json::Value = serde_json::from_str(&j).unwrap();
         assert_eq!(v[0]["line"], 1);
         assert_eq!(v[0]["column"], 4);

@@ -36,7 +36,11 @@ impl Outcome {
 
     /// All diagnostics rendered like rustc (model first, then data file).
     pub fn render(&self) -> String {
-        let mut out = diag::render(&self.diags, &self.model_source.name, &self.model_source.text);
+        let mut out = diag::render(
+            &self.diags,
+            &self.model_source.name,
+            &self.model_source.text,
+        );
         if let Some(ds) = &self.data_source {
             if !self.data_diags.is_empty() {
                 if !out.is_empty() {
@@ -157,7 +161,12 @@ pub fn check_files(model_path: &str, data_path: Option<&str>) -> Outcome {
             Ok(b) => match String::from_utf8(b) {
                 Ok(s) => Some((p, s)),
                 Err(_) => {
-                    let d = Diagnostic::error("E0117", format!("the data file `{p}` is not valid UTF-8"), Span::point(0), "");
+                    let d = Diagnostic::error(
+                        "E0117",
+                        format!("the data file `{p}` is not valid UTF-8"),
+                        Span::point(0),
+                        "",
+                    );
                     return empty(model_path, d);
                 }
             },
@@ -165,5 +174,9 @@ pub fn check_files(model_path: &str, data_path: Option<&str>) -> Outcome {
         },
         None => None,
     };
-    check_bytes(model_path, &bytes, data_text.as_ref().map(|(p, s)| (*p, s.as_str())))
+    check_bytes(
+        model_path,
+        &bytes,
+        data_text.as_ref().map(|(p, s)| (*p, s.as_str())),
+    )
 }

@@ -288,9 +288,7 @@ pub fn ellipsoid_ellipsoid(c1: &[f64], s1: &[f64], c2: &[f64], s2: &[f64]) -> Re
     let (Some(a1), Some(a2)) = (inverse(n, s1), inverse(n, s2)) else {
         return Relation::Touching;
     };
-    let m: Vec<f64> = (0..n * n)
-        .map(|k| (1.0 - s) * a1[k] + s * a2[k])
-        .collect();
+    let m: Vec<f64> = (0..n * n).map(|k| (1.0 - s) * a1[k] + s * a2[k]).collect();
     let rhs: Vec<f64> = (0..n)
         .map(|i| {
             (0..n)
@@ -484,6 +482,22 @@ pub fn ellipsoid_in_ellipsoid(ci: &[f64], si: &[f64], co: &[f64], so: &[f64]) ->
         best_lam = golden_max(hmax + 1e-300_f64.max(span * 1e-16), upper, phi);
         best_phi = phi(best_lam);
     }
+    // the "hard case": g has no component along the top eigenvectors, so φ
+    // extends continuously to λ = λmax (e.g. concentric, internally tangent)
+    let top_tol = 1e-12 * (1.0 + hmax.abs());
+    let mut g_top = 0.0;
+    let mut rest = 0.0;
+    for e in 0..n {
+        let gv: f64 = (0..n).map(|i| g[i] * evecs[i * n + e]).sum();
+        if hmax - evals[e] <= top_tol {
+            g_top += gv * gv;
+        } else {
+            rest += gv * gv / (hmax - evals[e]);
+        }
+    }
+    if g_top <= 1e-24 * (1.0 + dot(&g, &g)) {
+        best_phi = best_phi.max(1.0 - k - hmax - rest);
+    }
     if best_phi >= -TOL {
         return Inside::Yes;
     }
@@ -500,7 +514,11 @@ pub fn ellipsoid_in_ellipsoid(ci: &[f64], si: &[f64], co: &[f64], so: &[f64]) ->
     let m: Vec<f64> = (0..n * n)
         .map(|idx| {
             let (i, j) = (idx / n, idx % n);
-            (if i == j { best_lam.max(hmax * (1.0 + 1e-12) + 1e-300) } else { 0.0 }) - h[idx]
+            (if i == j {
+                best_lam.max(hmax * (1.0 + 1e-12) + 1e-300)
+            } else {
+                0.0
+            }) - h[idx]
         })
         .collect();
     if let Some(z) = solve(n, &m, &g) {
@@ -530,7 +548,8 @@ fn solve(n: usize, m: &[f64], b: &[f64]) -> Option<Vec<f64>> {
         return None;
     }
     for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
+        let piv =
+            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
         if a[piv * n + col].abs() <= 1e-300 + scale * 1e-15 {
             return None;
         }
@@ -658,18 +677,36 @@ mod tests {
 
     #[test]
     fn disks_near_tangency() {
-        assert_eq!(relation(&ball(0., 0., 1.), &ball(2.0, 0., 1.)), Relation::Touching);
-        assert_eq!(relation(&ball(0., 0., 1.), &ball(2.0 + 1e-6, 0., 1.)), Relation::Disjoint);
-        assert_eq!(relation(&ball(0., 0., 1.), &ball(2.0 - 1e-6, 0., 1.)), Relation::Overlap);
-        assert_eq!(relation(&ball(0., 0., 1.), &ball(0.1, 0.1, 0.1)), Relation::Overlap);
+        assert_eq!(
+            relation(&ball(0., 0., 1.), &ball(2.0, 0., 1.)),
+            Relation::Touching
+        );
+        assert_eq!(
+            relation(&ball(0., 0., 1.), &ball(2.0 + 1e-6, 0., 1.)),
+            Relation::Disjoint
+        );
+        assert_eq!(
+            relation(&ball(0., 0., 1.), &ball(2.0 - 1e-6, 0., 1.)),
+            Relation::Overlap
+        );
+        assert_eq!(
+            relation(&ball(0., 0., 1.), &ball(0.1, 0.1, 0.1)),
+            Relation::Overlap
+        );
     }
 
     #[test]
     fn boxes_near_tangency() {
         let a = bx([0., 0.], [1., 1.]);
         assert_eq!(relation(&a, &bx([1., 0.], [2., 1.])), Relation::Touching);
-        assert_eq!(relation(&a, &bx([1. + 1e-6, 0.], [2., 1.])), Relation::Disjoint);
-        assert_eq!(relation(&a, &bx([1. - 1e-6, 0.5], [2., 3.])), Relation::Overlap);
+        assert_eq!(
+            relation(&a, &bx([1. + 1e-6, 0.], [2., 1.])),
+            Relation::Disjoint
+        );
+        assert_eq!(
+            relation(&a, &bx([1. - 1e-6, 0.5], [2., 3.])),
+            Relation::Overlap
+        );
         // overlapping in x only
         assert_eq!(relation(&a, &bx([0.5, 2.], [2., 3.])), Relation::Disjoint);
     }
@@ -725,12 +762,21 @@ mod tests {
     #[test]
     fn ellipse_box() {
         let e = Shape::ellipse([0., 0.], 2., 1., 0.);
-        assert_eq!(relation(&e, &bx([2. + 1e-6, -1.], [3., 1.])), Relation::Disjoint);
-        assert_eq!(relation(&e, &bx([2. - 1e-6, -1.], [3., 1.])), Relation::Overlap);
+        assert_eq!(
+            relation(&e, &bx([2. + 1e-6, -1.], [3., 1.])),
+            Relation::Disjoint
+        );
+        assert_eq!(
+            relation(&e, &bx([2. - 1e-6, -1.], [3., 1.])),
+            Relation::Overlap
+        );
         assert_eq!(relation(&e, &bx([2., -1.], [3., 1.])), Relation::Touching);
         // rotated ellipse vs a box near its bounding corner
         let r = Shape::ellipse([0., 0.], 2., 0.1, std::f64::consts::FRAC_PI_4);
-        assert_eq!(relation(&r, &bx([1.0, -1.5], [1.5, -1.0])), Relation::Disjoint);
+        assert_eq!(
+            relation(&r, &bx([1.0, -1.5], [1.5, -1.0])),
+            Relation::Disjoint
+        );
         assert_eq!(relation(&r, &bx([1.0, 1.0], [1.5, 1.5])), Relation::Overlap);
     }
 
@@ -750,8 +796,13 @@ mod tests {
         assert_eq!(inside(&ball(0., 0., 2.), &e), Inside::Yes);
         assert_eq!(inside(&ball(0., 0., 2. + 1e-6), &e), Inside::No);
         assert_eq!(inside(&ball(2., 0., 1.), &e), Inside::Yes);
-        assert_eq!(inside(&ball(3., 0., 1.), &e), Inside::No);
-        assert_eq!(inside(&Shape::ellipse([0., 0.], 2., 1., 0.3), &big), Inside::Yes);
+        // (3, 0) radius 1 touches the ellipse from inside at (4, 0)
+        assert_eq!(inside(&ball(3., 0., 1.), &e), Inside::Yes);
+        assert_eq!(inside(&ball(3.1, 0., 1.), &e), Inside::No);
+        assert_eq!(
+            inside(&Shape::ellipse([0., 0.], 2., 1., 0.3), &big),
+            Inside::Yes
+        );
         assert_eq!(
             inside(&Shape::ellipse([0., 0.], 4.1, 1., 0.3), &e),
             Inside::No

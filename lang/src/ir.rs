@@ -249,6 +249,13 @@ impl IndexTerm {
 pub enum ParamRef {
     /// A data entry; indices are zero-based positions.
     Data { data: DataId, index: Vec<IndexTerm> },
+    /// Like `Data`, but the index along dimension `wrap_dim` is taken modulo
+    /// that dimension's extent (the next vertex of a closed polygon).
+    DataWrapped {
+        data: DataId,
+        index: Vec<IndexTerm>,
+        wrap_dim: usize,
+    },
     /// The current value of a loop variable (as a number).
     LoopValue(LoopId),
     /// The value of a size.
@@ -269,9 +276,15 @@ pub enum EndVar {
     Tf,
     Static(usize),
     /// A state at an end.
-    State { at: End, index: usize },
+    State {
+        at: End,
+        index: usize,
+    },
     /// A label component at an end.
-    Label { at: End, index: usize },
+    Label {
+        at: End,
+        index: usize,
+    },
     /// The value of a functional instance (in the enclosing loops).
     Functional(FunctionalId),
     Integral(IntegralId),
@@ -334,6 +347,9 @@ pub struct SetFamily {
     /// Inside iff `phi <= 0`; over the point layout (coordinates substituted)
     /// and `params`.
     pub phi: ExprId,
+    /// When `Some(k)`, the set function is `max over loop k of phi` (a
+    /// polygon with a data-sized vertex table); `phi`'s params may use `k`.
+    pub phi_max_over: Option<LoopId>,
     /// Time window `[ta, tb]` (param-only expressions).
     pub window: Option<(ExprId, ExprId)>,
     /// Fills the Param slots of `phi`, `shape`'s expressions and `window`.
@@ -365,6 +381,15 @@ pub enum SetShape {
     Polygon {
         vertices: Vec<[ExprId; 2]>,
     },
+    /// Convex polygon whose vertices are a data-sized table:
+    /// `data[prefix..][k][1..2]` for `k` over `vertex` (a loop `1..V`).
+    /// The family's `phi` is then the signed distance to edge `k` and
+    /// [`SetFamily::phi_max_over`] is `Some(vertex)`.
+    PolygonTable {
+        data: DataId,
+        prefix: Vec<IndexTerm>,
+        vertex: LoopId,
+    },
     HalfSpace {
         normal: Vec<ExprId>,
         offset: ExprId,
@@ -375,7 +400,10 @@ pub enum SetShape {
     Intersect(Box<SetShape>, Box<SetShape>),
     Minus(Box<SetShape>, Box<SetShape>),
     /// A member of a declared set family.
-    Ref { set: SetId, member: IndexTerm },
+    Ref {
+        set: SetId,
+        member: IndexTerm,
+    },
 }
 
 /// Kind of a vertex functional.
@@ -526,9 +554,7 @@ impl Instance {
 
     /// Value of an index term given the loop values.
     pub fn index(&self, t: &IndexTerm, loop_values: &[i64]) -> i64 {
-        t.var
-            .and_then(|l| loop_values.get(l).copied())
-            .unwrap_or(0)
+        t.var.and_then(|l| loop_values.get(l).copied()).unwrap_or(0)
             + t.size
                 .and_then(|k| self.sizes.get(k))
                 .map(|&v| v as i64)
@@ -548,6 +574,28 @@ impl Instance {
                         .map(|t| usize::try_from(self.index(t, loop_values)).ok())
                         .collect();
                     self.data.get(*data)?.get(&idx?)
+                }
+                ParamRef::DataWrapped {
+                    data,
+                    index,
+                    wrap_dim,
+                } => {
+                    let d = self.data.get(*data)?;
+                    let n = *d.shape.get(*wrap_dim)? as i64;
+                    let idx: Option<Vec<usize>> = index
+                        .iter()
+                        .enumerate()
+                        .map(|(k, t)| {
+                            let v = self.index(t, loop_values);
+                            let v = if k == *wrap_dim && n > 0 {
+                                v.rem_euclid(n)
+                            } else {
+                                v
+                            };
+                            usize::try_from(v).ok()
+                        })
+                        .collect();
+                    d.get(&idx?)
                 }
                 ParamRef::LoopValue(l) => loop_values.get(*l).map(|&v| v as f64),
                 ParamRef::Size(s) => self.sizes.get(*s).map(|&v| v as f64),
@@ -619,6 +667,18 @@ impl Model {
                 }
                 s
             }
+            ParamRef::DataWrapped {
+                data,
+                index,
+                wrap_dim,
+            } => {
+                let mut s = self.data[*data].name.clone();
+                for (k, t) in index.iter().enumerate() {
+                    let w = if k == *wrap_dim { " (cyclic)" } else { "" };
+                    let _ = write!(s, "[{}{w}]", self.term_name(t, true));
+                }
+                s
+            }
             ParamRef::LoopValue(l) => self.loops[*l].name.clone(),
             ParamRef::Size(k) => self.sizes[*k].name.clone(),
         }
@@ -649,7 +709,11 @@ impl Model {
             }
             EndVar::Functional(k) => {
                 let f = &self.functionals[*k];
-                format!("{}[{}]#{k}", f.kind.letter(), self.member_name(f.set, &f.member))
+                format!(
+                    "{}[{}]#{k}",
+                    f.kind.letter(),
+                    self.member_name(f.set, &f.member)
+                )
             }
             EndVar::Integral(k) => format!("integral#{k}"),
             EndVar::Sum(k) => format!("sum#{k}"),
@@ -764,6 +828,18 @@ impl Model {
                 self.shape_text(b, params)
             ),
             SetShape::Ref { set, member } => self.member_name(*set, member),
+            SetShape::PolygonTable {
+                data,
+                prefix,
+                vertex,
+            } => {
+                let mut s = format!("polygon({}", self.data[*data].name);
+                for t in prefix {
+                    let _ = write!(s, "[{}]", self.term_name(t, true));
+                }
+                let _ = write!(s, "[{}])", self.loops[*vertex].name);
+                s
+            }
         }
     }
 
@@ -865,7 +941,8 @@ impl Model {
                 );
             }
             Connexion::Implicit(g) => {
-                let parts: Vec<String> = g.iter().map(|k| format!("{} = 0", self.show(k))).collect();
+                let parts: Vec<String> =
+                    g.iter().map(|k| format!("{} = 0", self.show(k))).collect();
                 let _ = writeln!(
                     o,
                     "label {}[{}] where {{ {} }}",
@@ -928,7 +1005,19 @@ impl Model {
                     self.show_expr(*b, &s.params)
                 );
             }
-            let _ = writeln!(o, "  phi = {}", self.show_expr(s.phi, &s.params));
+            match s.phi_max_over {
+                Some(k) => {
+                    let _ = writeln!(
+                        o,
+                        "  phi = max{} of {}",
+                        self.loops_name(&[k]),
+                        self.show_expr(s.phi, &s.params)
+                    );
+                }
+                None => {
+                    let _ = writeln!(o, "  phi = {}", self.show_expr(s.phi, &s.params));
+                }
+            }
         }
         for (k, f) in self.functionals.iter().enumerate() {
             let extra = match &f.kind {
@@ -940,7 +1029,12 @@ impl Model {
                 } => {
                     let mut s = format!(" score = {}", self.show(score));
                     if let (Some(r), Some(th)) = (rate, threshold) {
-                        let _ = write!(s, ", rate = {}, threshold = {}", self.show(r), self.show(th));
+                        let _ = write!(
+                            s,
+                            ", rate = {}, threshold = {}",
+                            self.show(r),
+                            self.show(th)
+                        );
                     }
                     s
                 }

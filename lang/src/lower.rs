@@ -28,6 +28,7 @@
 //! | E0117 | malformed data file (names the file, line and column) |
 //! | E0118 | a construct that is not supported (yet) in this position |
 //! | E0119 | a construct in the wrong place: a missing `time`/objective, a state without `(t0)`/`(tf)` in an endpoint expression, a relation where a set is needed |
+//! | E0120 | a file cannot be read ([`crate::driver`]) |
 //! | W0150 | disjointness of cities cannot be proven (shape kind, moving sets) |
 //! | W0151 | cities touch (meet on their boundaries only) |
 //! | W0152 | the data file has an item the model does not declare |
@@ -224,7 +225,12 @@ struct Lowerer<'a> {
     size_env: SizeEnv,
 }
 
-fn err(code: &'static str, msg: impl Into<String>, span: Span, label: impl Into<String>) -> Diagnostic {
+fn err(
+    code: &'static str,
+    msg: impl Into<String>,
+    span: Span,
+    label: impl Into<String>,
+) -> Diagnostic {
     Diagnostic::error(code, msg, span, label)
 }
 
@@ -247,7 +253,10 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
 
 /// The closest candidate within a distance of a third of the name's length
 /// (at least 1, at most 3).
-pub fn did_you_mean<'c>(name: &str, candidates: impl IntoIterator<Item = &'c str>) -> Option<&'c str> {
+pub fn did_you_mean<'c>(
+    name: &str,
+    candidates: impl IntoIterator<Item = &'c str>,
+) -> Option<&'c str> {
     let limit = (name.chars().count() / 3).clamp(1, 3);
     candidates
         .into_iter()
@@ -332,7 +341,10 @@ impl<'a> Lowerer<'a> {
             if name.name == reserved && !matches!(sym, Sym::T0 | Sym::Tf) {
                 self.emit(err(
                     "E0102",
-                    format!("`{reserved}` is reserved for the {} time", if reserved == "t0" { "initial" } else { "final" }),
+                    format!(
+                        "`{reserved}` is reserved for the {} time",
+                        if reserved == "t0" { "initial" } else { "final" }
+                    ),
                     name.span,
                     "reserved name",
                 ));
@@ -353,8 +365,13 @@ impl<'a> Lowerer<'a> {
             if let ast::ItemKind::Time(td) = &item.kind {
                 if let Some(prev) = time_seen {
                     self.emit(
-                        err("E0102", "a second `time` declaration", item.span, "second one")
-                            .with_secondary(prev, "first one here"),
+                        err(
+                            "E0102",
+                            "a second `time` declaration",
+                            item.span,
+                            "second one",
+                        )
+                        .with_secondary(prev, "first one here"),
                     );
                     continue;
                 }
@@ -390,7 +407,10 @@ impl<'a> Lowerer<'a> {
             if let ast::ItemKind::Let(ld) = &item.kind {
                 let k = self.lets.len();
                 self.lets.push(LetDef {
-                    params: ld.params.as_ref().map(|ps| ps.iter().map(|p| p.name.clone()).collect()),
+                    params: ld
+                        .params
+                        .as_ref()
+                        .map(|ps| ps.iter().map(|p| p.name.clone()).collect()),
                     body: &ld.body,
                 });
                 self.declare(&ld.name, Sym::Let(k));
@@ -400,7 +420,12 @@ impl<'a> Lowerer<'a> {
         for item in &file.items {
             if let ast::ItemKind::Label(ld) = &item.kind {
                 if self.label_decl.is_some() {
-                    self.emit(err("E0102", "a second `label` declaration", item.span, "second label"));
+                    self.emit(err(
+                        "E0102",
+                        "a second `label` declaration",
+                        item.span,
+                        "second label",
+                    ));
                     continue;
                 }
                 if self.declare(&ld.name, Sym::Label) {
@@ -411,10 +436,10 @@ impl<'a> Lowerer<'a> {
             }
         }
         self.layout.nl = self.label_dim;
-        // lets and sets (names only)
+        // sets (names only)
         for item in &file.items {
-            match &item.kind {
-                ast::ItemKind::Set(sd) => {
+            {
+                if let ast::ItemKind::Set(sd) = &item.kind {
                     let id = self.sets.len();
                     // placeholder, filled in pass 2
                     self.sets.push(SetFamily {
@@ -427,6 +452,7 @@ impl<'a> Lowerer<'a> {
                         coords: Vec::new(),
                         shape: SetShape::Implicit(Vec::new()),
                         phi: self.g.constant(0.0),
+                        phi_max_over: None,
                         window: None,
                         params: Vec::new(),
                         moving: false,
@@ -435,7 +461,6 @@ impl<'a> Lowerer<'a> {
                     self.set_spans.push(sd.name.span);
                     self.declare(&sd.name, Sym::Set(id));
                 }
-                _ => {}
             }
         }
         self.load_data();
@@ -449,8 +474,13 @@ impl<'a> Lowerer<'a> {
         }
         if self.time.is_none() {
             self.emit(
-                err("E0119", "the model has no `time` declaration", file.name.span, "in this model")
-                    .with_help("add e.g. `time t in [0, tf], tf free`"),
+                err(
+                    "E0119",
+                    "the model has no `time` declaration",
+                    file.name.span,
+                    "in this model",
+                )
+                .with_help("add e.g. `time t in [0, tf], tf free`"),
             );
         }
         self.lower_var_bounds();
@@ -539,8 +569,13 @@ impl<'a> Lowerer<'a> {
         }
         if self.objective.is_none() {
             self.emit(
-                err("E0119", "the model has no objective", file.name.span, "in this model")
-                    .with_help("add `minimize tf - t0` or another `minimize`/`maximize` line"),
+                err(
+                    "E0119",
+                    "the model has no objective",
+                    file.name.span,
+                    "in this model",
+                )
+                .with_help("add `minimize tf - t0` or another `minimize`/`maximize` line"),
             );
         }
         self.check_instance_bounds();
@@ -681,7 +716,8 @@ impl<'a> Lowerer<'a> {
     }
 
     fn set_explicit_size(&mut self, name: &str, v: &DataValue, span: Span) {
-        let ok = v.is_scalar() && v.values[0] >= 0.0 && v.values[0].fract() == 0.0 && v.values[0] < 1e9;
+        let ok =
+            v.is_scalar() && v.values[0] >= 0.0 && v.values[0].fract() == 0.0 && v.values[0] < 1e9;
         if !ok {
             self.emit(err(
                 "E0116",
@@ -691,14 +727,20 @@ impl<'a> Lowerer<'a> {
             ));
             return;
         }
-        self.size_env
-            .values
-            .insert(name.to_string(), (v.values[0] as usize, SizeOrigin::Explicit));
+        self.size_env.values.insert(
+            name.to_string(),
+            (v.values[0] as usize, SizeOrigin::Explicit),
+        );
     }
 
     /// A number or nested array literal as a value.
     fn data_literal(&mut self, e: &Expr) -> Option<DataValue> {
-        fn walk(e: &Expr, depth: usize, shape: &mut Vec<usize>, out: &mut Vec<f64>) -> Result<(), (Span, String)> {
+        fn walk(
+            e: &Expr,
+            depth: usize,
+            shape: &mut Vec<usize>,
+            out: &mut Vec<f64>,
+        ) -> Result<(), (Span, String)> {
             match &e.kind {
                 ExprKind::Int(n) => {
                     if shape.len() > depth {
@@ -736,7 +778,11 @@ impl<'a> Lowerer<'a> {
                     } else if shape[depth] != items.len() {
                         return Err((
                             e.span,
-                            format!("this row has {} entries, earlier rows have {}", items.len(), shape[depth]),
+                            format!(
+                                "this row has {} entries, earlier rows have {}",
+                                items.len(),
+                                shape[depth]
+                            ),
                         ));
                     }
                     for it in items {
@@ -744,7 +790,10 @@ impl<'a> Lowerer<'a> {
                     }
                     Ok(())
                 }
-                _ => Err((e.span, "a default must be a number or an array of numbers".into())),
+                _ => Err((
+                    e.span,
+                    "a default must be a number or an array of numbers".into(),
+                )),
             }
         }
         let mut shape = Vec::new();
@@ -752,7 +801,12 @@ impl<'a> Lowerer<'a> {
         match walk(e, 0, &mut shape, &mut values) {
             Ok(()) => Some(DataValue { shape, values }),
             Err((span, msg)) => {
-                self.emit(err("E0116", format!("invalid default: {msg}"), span, "here"));
+                self.emit(err(
+                    "E0116",
+                    format!("invalid default: {msg}"),
+                    span,
+                    "here",
+                ));
                 None
             }
         }
@@ -803,7 +857,12 @@ impl<'a> Lowerer<'a> {
             [] => None,
             [e] => self.literal_usize(e, "the label"),
             [_, second, ..] => {
-                self.emit(err("E0103", "the label is a vector (one index)", second.span, "extra index"));
+                self.emit(err(
+                    "E0103",
+                    "the label is a vector (one index)",
+                    second.span,
+                    "extra index",
+                ));
                 None
             }
         };
@@ -812,7 +871,10 @@ impl<'a> Lowerer<'a> {
                 // dry run (labels cannot appear in their own definition)
                 let n_diags = self.diags.len();
                 let mut kb = KB::default();
-                let ctx = Ctx::Point { what: "the label connexion", smooth: false };
+                let ctx = Ctx::Point {
+                    what: "the label connexion",
+                    smooth: false,
+                };
                 let n = self.lower_expr(e, ctx, &mut kb).comps().len();
                 self.diags.truncate(n_diags);
                 Some(n)
@@ -845,7 +907,11 @@ impl<'a> Lowerer<'a> {
             for s in self.sizes.clone() {
                 if let Some(item) = di.file.items.get(&s.name) {
                     let v = item.value.clone();
-                    if v.is_scalar() && v.values[0] >= 0.0 && v.values[0].fract() == 0.0 && v.values[0] < 1e9 {
+                    if v.is_scalar()
+                        && v.values[0] >= 0.0
+                        && v.values[0].fract() == 0.0
+                        && v.values[0] < 1e9
+                    {
                         self.size_env
                             .values
                             .insert(s.name.clone(), (v.values[0] as usize, SizeOrigin::Explicit));
@@ -861,7 +927,8 @@ impl<'a> Lowerer<'a> {
                 }
             }
             for (key, item) in &di.file.items {
-                let known = self.data.iter().any(|d| &d.name == key) || self.sizes.iter().any(|s| &s.name == key);
+                let known = self.data.iter().any(|d| &d.name == key)
+                    || self.sizes.iter().any(|s| &s.name == key);
                 if !known {
                     let names: Vec<&str> = self.data.iter().map(|d| d.name.as_str()).collect();
                     let mut d = Diagnostic::warning(
@@ -877,6 +944,7 @@ impl<'a> Lowerer<'a> {
                 }
             }
         }
+        #[allow(clippy::needless_range_loop)] // `self` is borrowed mutably in the body
         for k in 0..self.data.len() {
             let name = self.data[k].name.clone();
             let span = self.data[k].span;
@@ -910,12 +978,17 @@ impl<'a> Lowerer<'a> {
             if let Err(m) = data::match_shape(&name, &dims, &value.shape, &mut self.size_env) {
                 complete = false;
                 let where_ = match from_file {
-                    Some((di, it)) => format!("in {}:{}:{}", di.file.path, it.loc.line, it.loc.column),
+                    Some((di, it)) => {
+                        format!("in {}:{}:{}", di.file.path, it.loc.line, it.loc.column)
+                    }
                     None => "in the inline default".into(),
                 };
                 let mut d = err(
                     "E0110",
-                    format!("data `{name}` has the wrong shape: expected {}, got {}", m.expected, m.got),
+                    format!(
+                        "data `{name}` has the wrong shape: expected {}, got {}",
+                        m.expected, m.got
+                    ),
                     span,
                     format!("declared as {name}{}", dims_text(&dims)),
                 )
@@ -936,13 +1009,15 @@ impl<'a> Lowerer<'a> {
                 None => {
                     complete = false;
                     if data_in.is_some() {
-                        self.emit(err(
-                            "E0116",
-                            format!("size `{}` is not determined by the data", s.name),
-                            s.span,
-                            "used here",
-                        )
-                        .with_help(format!("add \"{}\": <number> to the data file", s.name)));
+                        self.emit(
+                            err(
+                                "E0116",
+                                format!("size `{}` is not determined by the data", s.name),
+                                s.span,
+                                "used here",
+                            )
+                            .with_help(format!("add \"{}\": <number> to the data file", s.name)),
+                        );
                     }
                     sizes.push(0);
                 }
@@ -951,7 +1026,10 @@ impl<'a> Lowerer<'a> {
         if complete {
             self.instance = Some(Instance {
                 sizes,
-                data: values.into_iter().map(|v| v.unwrap_or(DataValue::scalar(0.0))).collect(),
+                data: values
+                    .into_iter()
+                    .map(|v| v.unwrap_or(DataValue::scalar(0.0)))
+                    .collect(),
             });
         }
     }
@@ -999,12 +1077,15 @@ impl<'a> Lowerer<'a> {
         for (k, used) in free_used.iter().enumerate() {
             if !used {
                 let f = &td.free[k];
-                self.emit(err(
-                    "E0101",
-                    format!("`{}` is not an end of the time interval", f.name.name),
-                    f.name.span,
-                    "not `t0` or `tf` here",
-                ).with_help("write e.g. `time t in [0, tf], tf free`"));
+                self.emit(
+                    err(
+                        "E0101",
+                        format!("`{}` is not an end of the time interval", f.name.name),
+                        f.name.span,
+                        "not `t0` or `tf` here",
+                    )
+                    .with_help("write e.g. `time t in [0, tf], tf free`"),
+                );
             }
         }
         if let (TimeEnd::Fixed(a), TimeEnd::Fixed(b)) = (&t0, &tf) {
@@ -1037,8 +1118,13 @@ impl<'a> Lowerer<'a> {
         };
         if a > b {
             self.emit(
-                err("E0112", format!("empty {what}: {} > {}", fmt_num(a), fmt_num(b)), span, "lower bound exceeds upper bound")
-                    .with_help("swap the bounds"),
+                err(
+                    "E0112",
+                    format!("empty {what}: {} > {}", fmt_num(a), fmt_num(b)),
+                    span,
+                    "lower bound exceeds upper bound",
+                )
+                .with_help("swap the bounds"),
             );
         }
     }
@@ -1054,7 +1140,8 @@ impl<'a> Lowerer<'a> {
                 self.check_lo_hi(&b.lo, &b.hi, b.span, "bounds");
                 let lo = self.const_kernel(&b.lo, "a variable bound");
                 let hi = self.const_kernel(&b.hi, "a variable bound");
-                let Some((Sym::Var { first, len, .. }, _)) = self.syms.get(&v.name.name).cloned() else {
+                let Some((Sym::Var { first, len, .. }, _)) = self.syms.get(&v.name.name).cloned()
+                else {
                     continue;
                 };
                 let list = match kind {
@@ -1078,7 +1165,12 @@ impl<'a> Lowerer<'a> {
             return;
         };
         let mut bad = Vec::new();
-        for v in self.states.iter().chain(&self.controls).chain(&self.statics) {
+        for v in self
+            .states
+            .iter()
+            .chain(&self.controls)
+            .chain(&self.statics)
+        {
             if let (Some(lo), Some(hi)) = (&v.lo, &v.hi) {
                 let a = eval_const(&self.g, lo, &inst);
                 let b = eval_const(&self.g, hi, &inst);
@@ -1092,7 +1184,11 @@ impl<'a> Lowerer<'a> {
         for (span, name, a, b) in bad {
             self.emit(err(
                 "E0112",
-                format!("empty bounds for `{name}` with this data: {} > {}", fmt_num(a), fmt_num(b)),
+                format!(
+                    "empty bounds for `{name}` with this data: {} > {}",
+                    fmt_num(a),
+                    fmt_num(b)
+                ),
                 span,
                 "lower bound exceeds upper bound",
             ));
@@ -1121,7 +1217,11 @@ impl<'a> Lowerer<'a> {
                             comps.len()
                         ),
                         e.span,
-                        format!("{} component{}", comps.len(), if comps.len() == 1 { "" } else { "s" }),
+                        format!(
+                            "{} component{}",
+                            comps.len(),
+                            if comps.len() == 1 { "" } else { "s" }
+                        ),
                     ));
                 }
                 let lslots: Vec<u32> = (0..self.label_dim).map(|k| self.layout.label(k)).collect();
@@ -1147,11 +1247,21 @@ impl<'a> Lowerer<'a> {
                 let mut res = Vec::new();
                 for s in stmts {
                     let StmtKind::Rel { first, rest } = &s.kind else {
-                        self.emit(err("E0119", "a connexion is a list of equations `g(l, x, t) = 0`", s.span, "not an equation"));
+                        self.emit(err(
+                            "E0119",
+                            "a connexion is a list of equations `g(l, x, t) = 0`",
+                            s.span,
+                            "not an equation",
+                        ));
                         continue;
                     };
                     if rest.len() != 1 || rest[0].op != RelOp::Eq {
-                        self.emit(err("E0119", "a connexion is a list of equations `g(l, x, t) = 0`", s.span, "not an equation"));
+                        self.emit(err(
+                            "E0119",
+                            "a connexion is a list of equations `g(l, x, t) = 0`",
+                            s.span,
+                            "not an equation",
+                        ));
                         continue;
                     }
                     let mut kb = KB::default();
@@ -1209,11 +1319,21 @@ impl<'a> Lowerer<'a> {
                 });
             }
             StmtKind::Member { .. } => {
-                self.emit(err("E0107", "a dynamics equation is written `x' = f(x, u, t)`", s.span, "not an equation"));
+                self.emit(err(
+                    "E0107",
+                    "a dynamics equation is written `x' = f(x, u, t)`",
+                    s.span,
+                    "not an equation",
+                ));
             }
             StmtKind::Rel { first, rest } => {
                 if rest.len() != 1 || rest[0].op != RelOp::Eq {
-                    self.emit(err("E0107", "a dynamics equation is written `x' = f(x, u, t)`", s.span, "not an equation"));
+                    self.emit(err(
+                        "E0107",
+                        "a dynamics equation is written `x' = f(x, u, t)`",
+                        s.span,
+                        "not an equation",
+                    ));
                     return;
                 }
                 let ExprKind::Deriv(inner) = &first.kind else {
@@ -1236,6 +1356,17 @@ impl<'a> Lowerer<'a> {
                 let v = self.lower_expr(&rest[0].rhs, ctx, &mut kb);
                 let comps = v.comps();
                 if comps.len() != targets.len() {
+                    // count the equation as given, so no "no dynamics" follows
+                    let zero = self.g.constant(0.0);
+                    for &k in &targets {
+                        if spans[k].is_none() {
+                            spans[k] = Some(s.span);
+                            self.dynamics[k] = Some(Kernel {
+                                expr: zero,
+                                params: Vec::new(),
+                            });
+                        }
+                    }
                     self.emit(err(
                         "E0104",
                         format!(
@@ -1245,7 +1376,11 @@ impl<'a> Lowerer<'a> {
                             comps.len()
                         ),
                         rest[0].rhs.span,
-                        format!("{} component{}", comps.len(), if comps.len() == 1 { "" } else { "s" }),
+                        format!(
+                            "{} component{}",
+                            comps.len(),
+                            if comps.len() == 1 { "" } else { "s" }
+                        ),
                     ));
                     return;
                 }
@@ -1254,7 +1389,10 @@ impl<'a> Lowerer<'a> {
                         self.emit(
                             err(
                                 "E0106",
-                                format!("state `{}` has two dynamics equations", self.states[k].name),
+                                format!(
+                                    "state `{}` has two dynamics equations",
+                                    self.states[k].name
+                                ),
                                 s.span,
                                 "second equation",
                             )
@@ -1277,16 +1415,35 @@ impl<'a> Lowerer<'a> {
         let (name, idx) = match &e.kind {
             ExprKind::Name(n) => (n.clone(), None),
             ExprKind::Index { base, indices } if base.as_name().is_some() && indices.len() == 1 => {
-                (base.as_name().unwrap_or_default().to_string(), Some(&indices[0]))
+                (
+                    base.as_name().unwrap_or_default().to_string(),
+                    Some(&indices[0]),
+                )
             }
             _ => {
-                self.emit(err("E0107", "only a state can be differentiated here", e.span, "not a state"));
+                self.emit(err(
+                    "E0107",
+                    "only a state can be differentiated here",
+                    e.span,
+                    "not a state",
+                ));
                 return None;
             }
         };
         match self.syms.get(&name).cloned() {
-            Some((Sym::Var { kind: ast::VarKind::State, first, len }, _)) => match idx {
-                None => Some(if len == 0 { vec![first] } else { (first..first + len).collect() }),
+            Some((
+                Sym::Var {
+                    kind: ast::VarKind::State,
+                    first,
+                    len,
+                },
+                _,
+            )) => match idx {
+                None => Some(if len == 0 {
+                    vec![first]
+                } else {
+                    (first..first + len).collect()
+                }),
                 Some(ie) => {
                     let k = self.literal_component(ie, &name, len)?;
                     Some(vec![first + k])
@@ -1294,12 +1451,15 @@ impl<'a> Lowerer<'a> {
             },
             Some((sym, _)) => {
                 let what = sym_kind(&sym);
-                self.emit(err(
-                    "E0107",
-                    format!("`{name}` is a {what}, not a state; only states have dynamics"),
-                    e.span,
-                    format!("a {what}"),
-                ).with_help(format!("declare `{name}` with `state` to give it dynamics")));
+                self.emit(
+                    err(
+                        "E0107",
+                        format!("`{name}` is a {what}, not a state; only states have dynamics"),
+                        e.span,
+                        format!("a {what}"),
+                    )
+                    .with_help(format!("declare `{name}` with `state` to give it dynamics")),
+                );
                 None
             }
             None => {
@@ -1321,7 +1481,11 @@ impl<'a> Lowerer<'a> {
             return None;
         }
         let v = match self.index_value(ie) {
-            Some(IndexTerm { var: None, size: None, offset }) => offset,
+            Some(IndexTerm {
+                var: None,
+                size: None,
+                offset,
+            }) => offset,
             _ => {
                 self.emit(err(
                     "E0118",
@@ -1333,12 +1497,15 @@ impl<'a> Lowerer<'a> {
             }
         };
         if v < 1 || v as usize > len {
-            self.emit(err(
-                "E0111",
-                format!("index {v} is out of range for `{name}`, which has {len} components"),
-                ie.span,
-                format!("valid indices are 1..{len}"),
-            ).with_help("indices are 1-based: the first component is `[1]`"));
+            self.emit(
+                err(
+                    "E0111",
+                    format!("index {v} is out of range for `{name}`, which has {len} components"),
+                    ie.span,
+                    format!("valid indices are 1..{len}"),
+                )
+                .with_help("indices are 1-based: the first component is `[1]`"),
+            );
             return None;
         }
         Some(v as usize - 1)
@@ -1348,11 +1515,21 @@ impl<'a> Lowerer<'a> {
 
     /// Runs `f` with the bindings in scope. Literal ranges are unrolled
     /// (`f` runs once per value); data-sized ranges open a loop.
-    fn with_bindings(&mut self, bindings: &[ast::Binding], allow_loops: bool, mut f: impl FnMut(&mut Self)) {
+    fn with_bindings(
+        &mut self,
+        bindings: &[ast::Binding],
+        allow_loops: bool,
+        mut f: impl FnMut(&mut Self),
+    ) {
         self.with_bindings_dyn(bindings, allow_loops, &mut f)
     }
 
-    fn with_bindings_dyn(&mut self, bindings: &[ast::Binding], allow_loops: bool, f: &mut dyn FnMut(&mut Self)) {
+    fn with_bindings_dyn(
+        &mut self,
+        bindings: &[ast::Binding],
+        allow_loops: bool,
+        f: &mut dyn FnMut(&mut Self),
+    ) {
         let Some((b, rest)) = bindings.split_first() else {
             f(self);
             return;
@@ -1364,7 +1541,12 @@ impl<'a> Lowerer<'a> {
         };
         if lo.size.is_none() && hi.size.is_none() {
             if hi.offset - lo.offset >= MAX_UNROLL {
-                self.emit(err("E0118", format!("a literal range longer than {MAX_UNROLL}"), b.span, "too long"));
+                self.emit(err(
+                    "E0118",
+                    format!("a literal range longer than {MAX_UNROLL}"),
+                    b.span,
+                    "too long",
+                ));
                 return;
             }
             for v in lo.offset..=hi.offset {
@@ -1375,12 +1557,15 @@ impl<'a> Lowerer<'a> {
             return;
         }
         if !allow_loops {
-            self.emit(err(
-                "E0118",
-                "a data-sized range is not supported here",
-                b.span,
-                "range depends on data",
-            ).with_help("use a literal range, e.g. `1..4`"));
+            self.emit(
+                err(
+                    "E0118",
+                    "a data-sized range is not supported here",
+                    b.span,
+                    "range depends on data",
+                )
+                .with_help("use a literal range, e.g. `1..4`"),
+            );
             return;
         }
         let id = self.new_loop(b, lo, hi);
@@ -1405,9 +1590,18 @@ impl<'a> Lowerer<'a> {
     /// `1`, `N`, `N - 1`, `N + 1` as a size expression.
     fn size_expr(&mut self, e: &Expr) -> Option<SizeExpr> {
         match self.index_value(e) {
-            Some(IndexTerm { var: None, size, offset }) => Some(SizeExpr { size, offset }),
+            Some(IndexTerm {
+                var: None,
+                size,
+                offset,
+            }) => Some(SizeExpr { size, offset }),
             Some(_) => {
-                self.emit(err("E0118", "a range bound cannot depend on a loop variable", e.span, "here"));
+                self.emit(err(
+                    "E0118",
+                    "a range bound cannot depend on a loop variable",
+                    e.span,
+                    "here",
+                ));
                 None
             }
             None => None,
@@ -1421,16 +1615,29 @@ impl<'a> Lowerer<'a> {
             ExprKind::Name(n) => {
                 if let Some(b) = self.lookup_scope(n) {
                     return match b {
-                        Bound::Loop(l) => Some(IndexTerm { var: Some(l), size: None, offset: 0 }),
+                        Bound::Loop(l) => Some(IndexTerm {
+                            var: Some(l),
+                            size: None,
+                            offset: 0,
+                        }),
                         Bound::Value(v) => Some(IndexTerm::constant(v)),
                         Bound::Arg(_) => {
-                            self.emit(err("E0118", "a function argument cannot be used as an index", e.span, "here"));
+                            self.emit(err(
+                                "E0118",
+                                "a function argument cannot be used as an index",
+                                e.span,
+                                "here",
+                            ));
                             None
                         }
                     };
                 }
                 match self.syms.get(n) {
-                    Some((Sym::Size(k), _)) => Some(IndexTerm { var: None, size: Some(*k), offset: 0 }),
+                    Some((Sym::Size(k), _)) => Some(IndexTerm {
+                        var: None,
+                        size: Some(*k),
+                        offset: 0,
+                    }),
                     Some((sym, _)) => {
                         let what = sym_kind(sym);
                         self.emit(err(
@@ -1447,13 +1654,22 @@ impl<'a> Lowerer<'a> {
                     }
                 }
             }
-            ExprKind::Binary { op: op @ (BinOp::Add | BinOp::Sub), lhs, rhs } => {
+            ExprKind::Binary {
+                op: op @ (BinOp::Add | BinOp::Sub),
+                lhs,
+                rhs,
+            } => {
                 let a = self.index_value(lhs)?;
                 let b = self.index_value(rhs)?;
                 match op {
                     BinOp::Add if a.var.is_none() || b.var.is_none() => {
                         if a.size.is_some() && b.size.is_some() {
-                            self.emit(err("E0118", "an index may use at most one size", e.span, "here"));
+                            self.emit(err(
+                                "E0118",
+                                "an index may use at most one size",
+                                e.span,
+                                "here",
+                            ));
                             return None;
                         }
                         Some(IndexTerm {
@@ -1467,7 +1683,12 @@ impl<'a> Lowerer<'a> {
                         ..a
                     }),
                     _ => {
-                        self.emit(err("E0118", "an index must be `i`, `i + k`, `i - k`, a size or a literal", e.span, "too complex"));
+                        self.emit(err(
+                            "E0118",
+                            "an index must be `i`, `i + k`, `i - k`, a size or a literal",
+                            e.span,
+                            "too complex",
+                        ));
                         None
                     }
                 }
@@ -1475,30 +1696,56 @@ impl<'a> Lowerer<'a> {
             ExprKind::Unary { op: UnOp::Neg, arg } => {
                 let a = self.index_value(arg)?;
                 if a.var.is_some() || a.size.is_some() {
-                    self.emit(err("E0118", "an index must be `i`, `i + k`, `i - k`, a size or a literal", e.span, "too complex"));
+                    self.emit(err(
+                        "E0118",
+                        "an index must be `i`, `i + k`, `i - k`, a size or a literal",
+                        e.span,
+                        "too complex",
+                    ));
                     return None;
                 }
                 Some(IndexTerm::constant(-a.offset))
             }
             _ => {
-                self.emit(err("E0104", "an index must be an integer expression", e.span, "not an integer"));
+                self.emit(err(
+                    "E0104",
+                    "an index must be an integer expression",
+                    e.span,
+                    "not an integer",
+                ));
                 None
             }
         }
     }
 
     fn lookup_scope(&self, n: &str) -> Option<Bound> {
-        self.scopes.iter().rev().find(|(s, _)| s == n).map(|(_, b)| b.clone())
+        self.scopes
+            .iter()
+            .rev()
+            .find(|(s, _)| s == n)
+            .map(|(_, b)| b.clone())
     }
 
     fn unknown_name(&mut self, name: &str, span: Span) {
         let mut cands: Vec<String> = self.syms.keys().cloned().collect();
         cands.extend(self.scopes.iter().map(|(s, _)| s.clone()));
-        cands.extend(FUNCTIONALS.iter().chain(SHAPES).chain(NORMS).chain(DISTS).map(|s| s.to_string()));
+        cands.extend(
+            FUNCTIONALS
+                .iter()
+                .chain(SHAPES)
+                .chain(NORMS)
+                .chain(DISTS)
+                .map(|s| s.to_string()),
+        );
         cands.extend(tgx_sym::ALL_OPS.iter().map(|o| o.name().to_string()));
         cands.sort();
         cands.dedup();
-        let mut d = err("E0101", format!("unknown name `{name}`"), span, "not declared");
+        let mut d = err(
+            "E0101",
+            format!("unknown name `{name}`"),
+            span,
+            "not declared",
+        );
         if let Some(s) = did_you_mean(name, cands.iter().map(|s| s.as_str())) {
             d = d.with_help(format!("did you mean `{s}`?"));
         } else if name.chars().next().is_some_and(|c| c.is_alphabetic()) {
@@ -1511,7 +1758,12 @@ impl<'a> Lowerer<'a> {
 
     fn lower_set(&mut self, id: SetId, sd: &ast::SetDecl) {
         if sd.family.len() > 1 {
-            self.emit(err("E0118", "a set family has one index", sd.family[1].span, "second index"));
+            self.emit(err(
+                "E0118",
+                "a set family has one index",
+                sd.family[1].span,
+                "second index",
+            ));
         }
         let mut index = None;
         let mut pushed = false;
@@ -1535,18 +1787,26 @@ impl<'a> Lowerer<'a> {
             Some(e) => self.lower_expr(e, ctx, &mut kb).comps(),
             None => {
                 if self.label_dim == 0 {
-                    self.emit(err(
-                        "E0119",
-                        format!("set `{}` has no `on` clause and the model has no label", sd.name.name),
-                        sd.name.span,
-                        "which coordinates?",
-                    ).with_help("add `on (x1, x2)` or declare a `label`"));
+                    self.emit(
+                        err(
+                            "E0119",
+                            format!(
+                                "set `{}` has no `on` clause and the model has no label",
+                                sd.name.name
+                            ),
+                            sd.name.span,
+                            "which coordinates?",
+                        )
+                        .with_help("add `on (x1, x2)` or declare a `label`"),
+                    );
                     Vec::new()
                 } else {
-                    (0..self.label_dim).map(|k| {
-                        let s = self.layout.label(k);
-                        self.g.var(s)
-                    }).collect()
+                    (0..self.label_dim)
+                        .map(|k| {
+                            let s = self.layout.label(k);
+                            self.g.var(s)
+                        })
+                        .collect()
                 }
             }
         };
@@ -1555,9 +1815,20 @@ impl<'a> Lowerer<'a> {
             Some(s) => self.phi_of(s, &coords, &mut kb),
             None => self.g.constant(0.0),
         };
+        let phi_max_over = match &shape {
+            Some(SetShape::PolygonTable { vertex, .. }) => Some(*vertex),
+            Some(s) if contains_table(s) => {
+                self.emit(err("E0118", "a polygon with a data-sized vertex table cannot be combined with other sets yet", sd.set.span, "here"));
+                None
+            }
+            _ => None,
+        };
         let window = sd.during.as_ref().map(|w| {
             self.check_lo_hi(&w.lo, &w.hi, w.span, "time window");
-            let cw = Ctx::Point { what: "a time window", smooth: false };
+            let cw = Ctx::Point {
+                what: "a time window",
+                smooth: false,
+            };
             let a = self.lower_expr(&w.lo, cw, &mut kb);
             let a = self.scalar(a, &w.lo, "a time window");
             let b = self.lower_expr(&w.hi, cw, &mut kb);
@@ -1570,7 +1841,9 @@ impl<'a> Lowerer<'a> {
         }
         let tslot = self.layout.time();
         let moving = match &shape {
-            Some(s) => shape_exprs(s).iter().any(|e| self.g.var_deps(*e).contains(&tslot)),
+            Some(s) => shape_exprs(s)
+                .iter()
+                .any(|e| self.g.var_deps(*e).contains(&tslot)),
             None => false,
         };
         let s = &mut self.sets[id];
@@ -1578,6 +1851,7 @@ impl<'a> Lowerer<'a> {
         s.coords = coords;
         s.shape = shape.unwrap_or(SetShape::Implicit(Vec::new()));
         s.phi = phi;
+        s.phi_max_over = phi_max_over;
         s.window = window;
         s.params = kb.params;
         s.moving = moving;
@@ -1603,7 +1877,12 @@ impl<'a> Lowerer<'a> {
                 let mut gs = Vec::new();
                 for s in stmts {
                     let StmtKind::Rel { first, rest } = &s.kind else {
-                        self.emit(err("E0119", "an implicit set is a list of inequalities `phi <= 0`", s.span, "not an inequality"));
+                        self.emit(err(
+                            "E0119",
+                            "an implicit set is a list of inequalities `phi <= 0`",
+                            s.span,
+                            "not an inequality",
+                        ));
                         continue;
                     };
                     let mut prev = self.lower_expr(first, ctx, kb);
@@ -1613,7 +1892,15 @@ impl<'a> Lowerer<'a> {
                             RelOp::Le => self.binop(BinOp::Sub, prev.clone(), next.clone(), s.span),
                             RelOp::Ge => self.binop(BinOp::Sub, next.clone(), prev.clone(), s.span),
                             RelOp::Eq => {
-                                self.emit(err("E0119", "an implicit set is defined by inequalities, not equations", t.op_span, "`=` here").with_help("write `phi <= 0`"));
+                                self.emit(
+                                    err(
+                                        "E0119",
+                                        "an implicit set is defined by inequalities, not equations",
+                                        t.op_span,
+                                        "`=` here",
+                                    )
+                                    .with_help("write `phi <= 0`"),
+                                );
                                 None
                             }
                         };
@@ -1625,26 +1912,34 @@ impl<'a> Lowerer<'a> {
                 }
                 Some(SetShape::Implicit(gs))
             }
-            ast::SetExprKind::Ref { name, indices } => {
-                match self.syms.get(&name.name).cloned() {
-                    Some((Sym::Set(sid), _)) => {
-                        let member = self.member_term(sid, indices, name.span)?;
-                        Some(SetShape::Ref { set: sid, member })
-                    }
-                    Some((sym, _)) => {
-                        self.emit(err("E0119", format!("`{}` is a {}, not a set", name.name, sym_kind(&sym)), name.span, "not a set"));
-                        None
-                    }
-                    None => {
-                        if SHAPES.contains(&name.name.as_str()) {
-                            self.emit(err("E0105", format!("`{}` needs arguments", name.name), se.span, "no arguments"));
-                        } else {
-                            self.unknown_name(&name.name, name.span);
-                        }
-                        None
-                    }
+            ast::SetExprKind::Ref { name, indices } => match self.syms.get(&name.name).cloned() {
+                Some((Sym::Set(sid), _)) => {
+                    let member = self.member_term(sid, indices, name.span)?;
+                    Some(SetShape::Ref { set: sid, member })
                 }
-            }
+                Some((sym, _)) => {
+                    self.emit(err(
+                        "E0119",
+                        format!("`{}` is a {}, not a set", name.name, sym_kind(&sym)),
+                        name.span,
+                        "not a set",
+                    ));
+                    None
+                }
+                None => {
+                    if SHAPES.contains(&name.name.as_str()) {
+                        self.emit(err(
+                            "E0105",
+                            format!("`{}` needs arguments", name.name),
+                            se.span,
+                            "no arguments",
+                        ));
+                    } else {
+                        self.unknown_name(&name.name, name.span);
+                    }
+                    None
+                }
+            },
             ast::SetExprKind::Shape { name, args } => {
                 let n = name.name.as_str();
                 let arity: &[usize] = match n {
@@ -1656,10 +1951,20 @@ impl<'a> Lowerer<'a> {
                     _ => {
                         match self.syms.get(n) {
                             Some((Sym::Set(_), _)) => {
-                                self.emit(err("E0103", format!("set `{n}` is indexed with `[ ]`, not called"), se.span, "written as a call"));
+                                self.emit(err(
+                                    "E0103",
+                                    format!("set `{n}` is indexed with `[ ]`, not called"),
+                                    se.span,
+                                    "written as a call",
+                                ));
                             }
                             _ => {
-                                let mut d = err("E0101", format!("unknown shape `{n}`"), name.span, "not a shape");
+                                let mut d = err(
+                                    "E0101",
+                                    format!("unknown shape `{n}`"),
+                                    name.span,
+                                    "not a shape",
+                                );
                                 if let Some(s) = did_you_mean(n, SHAPES.iter().copied()) {
                                     d = d.with_help(format!("did you mean `{s}`?"));
                                 } else {
@@ -1672,14 +1977,27 @@ impl<'a> Lowerer<'a> {
                     }
                 };
                 if !arity.contains(&args.len()) {
-                    let want = arity.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(" or ");
+                    let want = arity
+                        .iter()
+                        .map(|a| a.to_string())
+                        .collect::<Vec<_>>()
+                        .join(" or ");
                     self.emit(err(
                         "E0105",
                         format!("`{n}` takes {want} arguments, got {}", args.len()),
                         se.span,
-                        format!("{} argument{}", args.len(), if args.len() == 1 { "" } else { "s" }),
+                        format!(
+                            "{} argument{}",
+                            args.len(),
+                            if args.len() == 1 { "" } else { "s" }
+                        ),
                     ));
                     return None;
+                }
+                if n == "polygon" {
+                    if let Some(t) = self.polygon_table(&args[0], dim) {
+                        return t;
+                    }
                 }
                 let vals: Vec<Val> = args.iter().map(|a| self.lower_expr(a, ctx, kb)).collect();
                 let vec_of = |this: &mut Self, k: usize, what: &str| -> Option<Vec<ExprId>> {
@@ -1699,7 +2017,15 @@ impl<'a> Lowerer<'a> {
                     match &vals[k] {
                         Val::S(e) => Some(*e),
                         Val::V(v) => {
-                            this.emit(err("E0104", format!("the {what} of `{n}` must be a scalar, got a vector of {}", v.len()), args[k].span, "a vector"));
+                            this.emit(err(
+                                "E0104",
+                                format!(
+                                    "the {what} of `{n}` must be a scalar, got a vector of {}",
+                                    v.len()
+                                ),
+                                args[k].span,
+                                "a vector",
+                            ));
                             None
                         }
                     }
@@ -1708,21 +2034,33 @@ impl<'a> Lowerer<'a> {
                     "disk" | "ball" => {
                         let c = vec_of(self, 0, "center");
                         let r = scalar_of(self, 1, "radius");
-                        Some(SetShape::Ball { center: c?, radius: r? })
+                        Some(SetShape::Ball {
+                            center: c?,
+                            radius: r?,
+                        })
                     }
                     "ellipse" => {
                         let c = vec_of(self, 0, "center");
                         let a = vec_of(self, 1, "axes");
                         let ang = if args.len() == 3 {
                             if dim != 2 {
-                                self.emit(err("E0105", "a rotation angle is only supported in 2-D", args[2].span, "angle"));
+                                self.emit(err(
+                                    "E0105",
+                                    "a rotation angle is only supported in 2-D",
+                                    args[2].span,
+                                    "angle",
+                                ));
                                 return None;
                             }
                             Some(scalar_of(self, 2, "angle")?)
                         } else {
                             None
                         };
-                        Some(SetShape::Ellipse { center: c?, axes: a?, angle: ang })
+                        Some(SetShape::Ellipse {
+                            center: c?,
+                            axes: a?,
+                            angle: ang,
+                        })
                     }
                     "box" => {
                         let lo = vec_of(self, 0, "lower corner");
@@ -1732,7 +2070,10 @@ impl<'a> Lowerer<'a> {
                     "halfspace" => {
                         let a = vec_of(self, 0, "normal");
                         let b = scalar_of(self, 1, "offset");
-                        Some(SetShape::HalfSpace { normal: a?, offset: b? })
+                        Some(SetShape::HalfSpace {
+                            normal: a?,
+                            offset: b?,
+                        })
                     }
                     _ => {
                         // polygon: a flat list of 2-D vertices
@@ -1741,7 +2082,7 @@ impl<'a> Lowerer<'a> {
                             return None;
                         }
                         let c = vals[0].comps();
-                        if c.len() < 6 || c.len() % 2 != 0 {
+                        if c.len() < 6 || !c.len().is_multiple_of(2) {
                             self.emit(err(
                                 "E0104",
                                 "a polygon needs at least 3 vertices `[(x1, y1), (x2, y2), (x3, y3)]`",
@@ -1759,17 +2100,110 @@ impl<'a> Lowerer<'a> {
         }
     }
 
+    /// `polygon(verts[i])` with `verts[N][V][2]`: a data-sized vertex table.
+    /// `None` when the argument is not such a table (then it is lowered as
+    /// an ordinary vertex list).
+    fn polygon_table(&mut self, arg: &Expr, dim: usize) -> Option<Option<SetShape>> {
+        let (name, indices): (&str, Vec<&Expr>) = match &arg.kind {
+            ExprKind::Name(n) => (n.as_str(), Vec::new()),
+            ExprKind::Index { base, indices } => (base.as_name()?, indices.iter().collect()),
+            _ => return None,
+        };
+        if self.lookup_scope(name).is_some() {
+            return None;
+        }
+        let Some((Sym::Data(id), _)) = self.syms.get(name).cloned() else {
+            return None;
+        };
+        let shape = self.data[id].shape.clone();
+        if shape.len() != indices.len() + 2 {
+            return None;
+        }
+        let (Extent::Size(vs), Extent::Fixed(2)) =
+            (&shape[indices.len()], &shape[indices.len() + 1])
+        else {
+            return None;
+        };
+        if dim != 2 {
+            self.emit(err("E0104", "polygons are 2-D", arg.span, "here"));
+            return Some(None);
+        }
+        let mut prefix = Vec::new();
+        for (k, ie) in indices.iter().enumerate() {
+            let t = self.index_value(ie)?;
+            self.check_data_index(id, k, &t, ie.span);
+            prefix.push(IndexTerm {
+                offset: t.offset - 1,
+                ..t
+            });
+        }
+        let vertex = self.loops.len();
+        self.loops.push(Loop {
+            name: "vertex".into(),
+            lo: SizeExpr {
+                size: None,
+                offset: 1,
+            },
+            hi: SizeExpr {
+                size: Some(*vs),
+                offset: 0,
+            },
+            span: arg.span,
+        });
+        Some(Some(SetShape::PolygonTable {
+            data: id,
+            prefix,
+            vertex,
+        }))
+    }
+
+    /// Whether two set-member expressions (`C[i]`) denote the same member.
+    fn same_member(&mut self, a: &Expr, b: &Expr) -> bool {
+        let parts = |e: &Expr| -> Option<(String, Vec<Expr>)> {
+            match &e.kind {
+                ExprKind::Name(n) => Some((n.clone(), Vec::new())),
+                ExprKind::Index { base, indices } => {
+                    Some((base.as_name()?.to_string(), indices.clone()))
+                }
+                _ => None,
+            }
+        };
+        let (Some((na, ia)), Some((nb, ib))) = (parts(a), parts(b)) else {
+            return false;
+        };
+        if na != nb || ia.len() != ib.len() {
+            return false;
+        }
+        ia.iter().zip(&ib).all(|(x, y)| {
+            let (tx, ty) = (self.index_value(x), self.index_value(y));
+            tx.is_some() && tx == ty
+        })
+    }
+
     /// The member index of `C[i]` (or `C` for a single set).
     fn member_term(&mut self, sid: SetId, indices: &[Expr], span: Span) -> Option<IndexTerm> {
         let family = self.sets[sid].index.is_some() || self.is_family_decl(sid);
         match (family, indices) {
             (false, []) => Some(IndexTerm::constant(0)),
             (false, [first, ..]) => {
-                self.emit(err("E0103", format!("set `{}` is a single set and cannot be indexed", self.sets[sid].name), first.span, "index of a single set"));
+                self.emit(err(
+                    "E0103",
+                    format!(
+                        "set `{}` is a single set and cannot be indexed",
+                        self.sets[sid].name
+                    ),
+                    first.span,
+                    "index of a single set",
+                ));
                 None
             }
             (true, []) => {
-                self.emit(err("E0103", format!("set family `{}` needs an index", self.sets[sid].name), span, "which member?"));
+                self.emit(err(
+                    "E0103",
+                    format!("set family `{}` needs an index", self.sets[sid].name),
+                    span,
+                    "which member?",
+                ));
                 None
             }
             (true, [ie]) => {
@@ -1778,7 +2212,12 @@ impl<'a> Lowerer<'a> {
                 Some(t)
             }
             (true, [_, second, ..]) => {
-                self.emit(err("E0103", format!("set family `{}` has one index", self.sets[sid].name), second.span, "extra index"));
+                self.emit(err(
+                    "E0103",
+                    format!("set family `{}` has one index", self.sets[sid].name),
+                    second.span,
+                    "extra index",
+                ));
                 None
             }
         }
@@ -1809,7 +2248,52 @@ impl<'a> Lowerer<'a> {
         let Some((lo, hi)) = self.family_range(sid) else {
             return;
         };
-        if t.var.is_some() {
+        if let Some(l) = t.var {
+            // a loop over members: its range must lie inside the family's
+            let lp = self.loops[l].clone();
+            let shift = |s: SizeExpr| SizeExpr {
+                size: s.size.or(t.size),
+                offset: s.offset + t.offset,
+            };
+            let (a, b) = (shift(lp.lo), shift(lp.hi));
+            let val = |s: SizeExpr, sizes: &Option<Vec<usize>>| -> Option<i64> {
+                match s.size {
+                    None => Some(s.offset),
+                    Some(k) => sizes.as_ref().map(|v| v[k] as i64 + s.offset),
+                }
+            };
+            let sizes = self.instance.as_ref().map(|i| i.sizes.clone());
+            let same_size = a.size == lo.size && b.size == hi.size;
+            let bad = if same_size {
+                a.offset < lo.offset || b.offset > hi.offset
+            } else {
+                match (
+                    val(a, &sizes),
+                    val(b, &sizes),
+                    val(lo, &sizes),
+                    val(hi, &sizes),
+                ) {
+                    (Some(a), Some(b), Some(x), Some(y)) => a <= b && (a < x || b > y),
+                    _ => false,
+                }
+            };
+            if bad {
+                let name = self.sets[sid].name.clone();
+                let show = |s: SizeExpr, this: &Self| match s.size {
+                    Some(k) if s.offset == 0 => this.sizes[k].name.clone(),
+                    Some(k) if s.offset > 0 => format!("{}+{}", this.sizes[k].name, s.offset),
+                    Some(k) => format!("{}{}", this.sizes[k].name, s.offset),
+                    None => s.offset.to_string(),
+                };
+                let msg = format!(
+                    "the member index runs over {}..{}, but `{name}` has members {}..{}",
+                    show(a, self),
+                    show(b, self),
+                    show(lo, self),
+                    show(hi, self)
+                );
+                self.emit(err("E0111", msg, span, "out of range").with_help("members are numbered as in the family's declaration, e.g. `C[i in 1..N]` has members 1..N"));
+            }
             return;
         }
         let sizes = self.instance.as_ref().map(|i| i.sizes.clone());
@@ -1819,13 +2303,20 @@ impl<'a> Lowerer<'a> {
                 Some(k) => sizes.as_ref().map(|v| v[k] as i64 + off),
             }
         };
-        let (Some(v), Some(a), Some(b)) = (val(t.size, t.offset), val(lo.size, lo.offset), val(hi.size, hi.offset)) else {
+        let (Some(v), Some(a), Some(b)) = (
+            val(t.size, t.offset),
+            val(lo.size, lo.offset),
+            val(hi.size, hi.offset),
+        ) else {
             return;
         };
         if v < a || v > b {
             self.emit(err(
                 "E0111",
-                format!("member {v} is out of range for `{}`, whose members are {a}..{b}", self.sets[sid].name),
+                format!(
+                    "member {v} is out of range for `{}`, whose members are {a}..{b}",
+                    self.sets[sid].name
+                ),
                 span,
                 "out of range",
             ));
@@ -1837,15 +2328,27 @@ impl<'a> Lowerer<'a> {
         let g = &mut self.g;
         match s {
             SetShape::Ball { center, radius } => {
-                let d: Vec<ExprId> = coords.iter().zip(center).map(|(&p, &c)| g.sub(p, c)).collect();
+                let d: Vec<ExprId> = coords
+                    .iter()
+                    .zip(center)
+                    .map(|(&p, &c)| g.sub(p, c))
+                    .collect();
                 let ss = g.sum_squares(&d);
                 let r2 = g.powi(*radius, 2);
                 let q = g.div(ss, r2);
                 let one = g.constant(1.0);
                 g.sub(q, one)
             }
-            SetShape::Ellipse { center, axes, angle } => {
-                let mut d: Vec<ExprId> = coords.iter().zip(center).map(|(&p, &c)| g.sub(p, c)).collect();
+            SetShape::Ellipse {
+                center,
+                axes,
+                angle,
+            } => {
+                let mut d: Vec<ExprId> = coords
+                    .iter()
+                    .zip(center)
+                    .map(|(&p, &c)| g.sub(p, c))
+                    .collect();
                 if let (Some(a), 2) = (angle, d.len()) {
                     // rotate into the ellipse's frame: R(-angle) d
                     let (c, s) = (g.cos(*a), g.sin(*a));
@@ -1925,8 +2428,50 @@ impl<'a> Lowerer<'a> {
                 }
                 acc.unwrap_or_else(|| g.constant(-1.0))
             }
+            SetShape::PolygonTable {
+                data,
+                prefix,
+                vertex,
+            } => {
+                // signed distance to edge `vertex` -> `vertex + 1` (cyclic)
+                let at = |k: i64, c: i64, wrapped: bool| -> ParamRef {
+                    let mut index = prefix.clone();
+                    index.push(IndexTerm {
+                        var: Some(*vertex),
+                        size: None,
+                        offset: k - 1,
+                    });
+                    index.push(IndexTerm::constant(c));
+                    if wrapped {
+                        ParamRef::DataWrapped {
+                            data: *data,
+                            index,
+                            wrap_dim: prefix.len(),
+                        }
+                    } else {
+                        ParamRef::Data { data: *data, index }
+                    }
+                };
+                let x1 = kb.param(g, at(0, 0, false));
+                let y1 = kb.param(g, at(0, 1, false));
+                let x2 = kb.param(g, at(1, 0, true));
+                let y2 = kb.param(g, at(1, 1, true));
+                let ex = g.sub(x2, x1);
+                let ey = g.sub(y2, y1);
+                let px = g.sub(coords[0], x1);
+                let py = g.sub(coords[1], y1);
+                let a = g.mul(ey, px);
+                let b = g.mul(ex, py);
+                let c = g.sub(a, b);
+                let len = g.norm2(&[ex, ey]);
+                g.div(c, len)
+            }
             SetShape::HalfSpace { normal, offset } => {
-                let terms: Vec<ExprId> = normal.iter().zip(coords).map(|(&a, &p)| g.mul(a, p)).collect();
+                let terms: Vec<ExprId> = normal
+                    .iter()
+                    .zip(coords)
+                    .map(|(&a, &p)| g.mul(a, p))
+                    .collect();
                 let s = g.sum(&terms);
                 let d = g.sub(s, *offset);
                 let n = g.norm2(normal);
@@ -1988,7 +2533,15 @@ impl<'a> Lowerer<'a> {
                 });
             }
             StmtKind::Member { .. } => {
-                self.emit(err("E0118", "set membership is not supported in `path` yet", s.span, "membership").with_help("write the set as inequalities, e.g. `x1^2 + x2^2 <= 1`"));
+                self.emit(
+                    err(
+                        "E0118",
+                        "set membership is not supported in `path` yet",
+                        s.span,
+                        "membership",
+                    )
+                    .with_help("write the set as inequalities, e.g. `x1^2 + x2^2 <= 1`"),
+                );
             }
             StmtKind::Rel { first, rest } => {
                 let ctx = Ctx::Point {
@@ -2021,14 +2574,32 @@ impl<'a> Lowerer<'a> {
     /// `c1 <= e <= c2` with constant ends gives one two-sided constraint,
     /// anything else one constraint per pair (vector relations
     /// componentwise, a scalar broadcast against a vector).
-    fn relations(&mut self, first: &Expr, rest: &[ast::RelTail], vals: Vec<Val>, span: Span) -> Vec<(ExprId, f64, f64)> {
+    fn relations(
+        &mut self,
+        first: &Expr,
+        rest: &[ast::RelTail],
+        vals: Vec<Val>,
+        span: Span,
+    ) -> Vec<(ExprId, f64, f64)> {
         let mut out = Vec::new();
         if rest.len() == 2 && rest[0].op == rest[1].op && rest[0].op != RelOp::Eq {
             if let (Val::S(a), Val::S(c)) = (&vals[0], &vals[2]) {
                 if let (Some(x), Some(z)) = (self.g.as_const(*a), self.g.as_const(*c)) {
-                    let (lo, hi) = if rest[0].op == RelOp::Le { (x, z) } else { (z, x) };
+                    let (lo, hi) = if rest[0].op == RelOp::Le {
+                        (x, z)
+                    } else {
+                        (z, x)
+                    };
                     if lo > hi {
-                        self.emit(err("E0112", format!("empty range: {} > {}", fmt_num(lo), fmt_num(hi)), span, "lower bound exceeds upper bound").with_help("swap the bounds"));
+                        self.emit(
+                            err(
+                                "E0112",
+                                format!("empty range: {} > {}", fmt_num(lo), fmt_num(hi)),
+                                span,
+                                "lower bound exceeds upper bound",
+                            )
+                            .with_help("swap the bounds"),
+                        );
                     }
                     for e in vals[1].comps() {
                         out.push((e, lo, hi));
@@ -2074,7 +2645,12 @@ impl<'a> Lowerer<'a> {
                     vals.push(self.lower_expr(&t.rhs, Ctx::End, &mut kb));
                 }
                 let loops = self.open_loops.clone();
-                let kind = if kb.vars.iter().any(|v| matches!(v, EndVar::Functional(_) | EndVar::Integral(_) | EndVar::Sum(_))) {
+                let kind = if kb.vars.iter().any(|v| {
+                    matches!(
+                        v,
+                        EndVar::Functional(_) | EndVar::Integral(_) | EndVar::Sum(_)
+                    )
+                }) {
                     ConstraintKind::Functional
                 } else {
                     ConstraintKind::Boundary
@@ -2104,12 +2680,22 @@ impl<'a> Lowerer<'a> {
                 Some("t0") => (callee.as_ref(), End::Start),
                 Some("tf") => (callee.as_ref(), End::Final),
                 _ => {
-                    self.emit(err("E0119", "a boundary condition is about a value at `t0` or `tf`", elem.span, "write e.g. `l(t0) in C[0]`"));
+                    self.emit(err(
+                        "E0119",
+                        "a boundary condition is about a value at `t0` or `tf`",
+                        elem.span,
+                        "write e.g. `l(t0) in C[0]`",
+                    ));
                     return;
                 }
             },
             _ => {
-                self.emit(err("E0119", "a boundary condition is about a value at `t0` or `tf`", elem.span, "write e.g. `l(t0) in C[0]`"));
+                self.emit(err(
+                    "E0119",
+                    "a boundary condition is about a value at `t0` or `tf`",
+                    elem.span,
+                    "write e.g. `l(t0) in C[0]`",
+                ));
                 return;
             }
         };
@@ -2128,7 +2714,12 @@ impl<'a> Lowerer<'a> {
                     (sid, m)
                 }
                 Some((sym, _)) => {
-                    self.emit(err("E0119", format!("`{}` is a {}, not a set", name.name, sym_kind(&sym)), name.span, "not a set"));
+                    self.emit(err(
+                        "E0119",
+                        format!("`{}` is a {}, not a set", name.name, sym_kind(&sym)),
+                        name.span,
+                        "not a set",
+                    ));
                     return;
                 }
                 None => {
@@ -2151,6 +2742,7 @@ impl<'a> Lowerer<'a> {
                     coords: coords.clone(),
                     shape,
                     phi,
+                    phi_max_over: None,
                     window: None,
                     params: kb.params,
                     moving: false,
@@ -2161,16 +2753,29 @@ impl<'a> Lowerer<'a> {
             }
         };
         if self.sets[sid].coords != coords {
-            self.emit(err(
-                "E0104",
-                format!("`{}` is a set on other coordinates than this value", self.sets[sid].name),
-                elem.span,
-                "these coordinates",
-            ).with_secondary(self.sets[sid].span, "the set's coordinates are given here"));
+            self.emit(
+                err(
+                    "E0104",
+                    format!(
+                        "`{}` is a set on other coordinates than this value",
+                        self.sets[sid].name
+                    ),
+                    elem.span,
+                    "these coordinates",
+                )
+                .with_secondary(self.sets[sid].span, "the set's coordinates are given here"),
+            );
             return;
         }
         let mut kb = KB::default();
-        let v = kb.var(&mut self.g, EndVar::SetPhi { set: sid, member, at });
+        let v = kb.var(
+            &mut self.g,
+            EndVar::SetPhi {
+                set: sid,
+                member,
+                at,
+            },
+        );
         self.constraints.push(EndConstraint {
             kind: ConstraintKind::Membership,
             loops: self.open_loops.clone(),
@@ -2191,12 +2796,18 @@ impl<'a> Lowerer<'a> {
         match v {
             Val::S(x) => x,
             Val::V(xs) => {
-                self.emit(err(
-                    "E0104",
-                    format!("{what} must be a scalar, but this is a vector of {} components", xs.len()),
-                    e.span,
-                    "a vector",
-                ).with_help("pick a component with `[k]`, or use `norm(...)`"));
+                self.emit(
+                    err(
+                        "E0104",
+                        format!(
+                            "{what} must be a scalar, but this is a vector of {} components",
+                            xs.len()
+                        ),
+                        e.span,
+                        "a vector",
+                    )
+                    .with_help("pick a component with `[k]`, or use `norm(...)`"),
+                );
                 self.g.constant(0.0)
             }
         }
@@ -2220,33 +2831,58 @@ impl<'a> Lowerer<'a> {
                 if xs.len() != ys.len() {
                     self.emit(err(
                         "E0104",
-                        format!("shape mismatch: vectors of {} and {} components", xs.len(), ys.len()),
+                        format!(
+                            "shape mismatch: vectors of {} and {} components",
+                            xs.len(),
+                            ys.len()
+                        ),
                         span,
                         "here",
                     ));
                     return None;
                 }
                 if matches!(op, BinOp::Mul | BinOp::Div | BinOp::Pow) {
-                    self.emit(err(
-                        "E0104",
-                        format!("`{}` between two vectors is not defined", op.as_str()),
-                        span,
-                        "vector op vector",
-                    ).with_help("write the components, or use `norm(...)`"));
+                    self.emit(
+                        err(
+                            "E0104",
+                            format!("`{}` between two vectors is not defined", op.as_str()),
+                            span,
+                            "vector op vector",
+                        )
+                        .with_help("write the components, or use `norm(...)`"),
+                    );
                     return None;
                 }
-                Some(Val::V(xs.iter().zip(&ys).map(|(&x, &y)| f(&mut self.g, x, y)).collect()))
+                Some(Val::V(
+                    xs.iter()
+                        .zip(&ys)
+                        .map(|(&x, &y)| f(&mut self.g, x, y))
+                        .collect(),
+                ))
             }
             (Val::S(x), Val::V(ys)) => {
                 if matches!(op, BinOp::Div | BinOp::Pow) {
-                    self.emit(err("E0104", format!("a scalar `{}` a vector is not defined", op.as_str()), span, "scalar op vector"));
+                    self.emit(err(
+                        "E0104",
+                        format!("a scalar `{}` a vector is not defined", op.as_str()),
+                        span,
+                        "scalar op vector",
+                    ));
                     return None;
                 }
                 Some(Val::V(ys.iter().map(|&y| f(&mut self.g, x, y)).collect()))
             }
             (Val::V(xs), Val::S(y)) => {
                 if op == BinOp::Pow {
-                    self.emit(err("E0104", "a vector cannot be raised to a power", span, "vector ^ scalar").with_help("use `norm(v)^2` or write the components"));
+                    self.emit(
+                        err(
+                            "E0104",
+                            "a vector cannot be raised to a power",
+                            span,
+                            "vector ^ scalar",
+                        )
+                        .with_help("use `norm(v)^2` or write the components"),
+                    );
                     return None;
                 }
                 Some(Val::V(xs.iter().map(|&x| f(&mut self.g, x, y)).collect()))
@@ -2321,7 +2957,10 @@ impl<'a> Lowerer<'a> {
                 let id = self.integrals.len();
                 self.integrals.push(Integral {
                     kind: IntegralKind::Plain,
-                    integrand: Kernel { expr: x, params: pk.params },
+                    integrand: Kernel {
+                        expr: x,
+                        params: pk.params,
+                    },
                     loops: self.open_loops.clone(),
                     span: e.span,
                 });
@@ -2358,7 +2997,9 @@ impl<'a> Lowerer<'a> {
             format!("`{what}` inside dynamics"),
         );
         if let Some(s) = sub {
-            d = d.with_help(format!("use a smooth form such as `{s}` with a small `eps`"));
+            d = d.with_help(format!(
+                "use a smooth form such as `{s}` with a small `eps`"
+            ));
         }
         self.emit(d);
     }
@@ -2377,7 +3018,12 @@ impl<'a> Lowerer<'a> {
                 return Some(v);
             }
             if FUNCTIONALS.contains(&n) {
-                self.emit(err("E0103", format!("the functional `{n}` needs a set: `{n}[C[i]]`"), e.span, "no set"));
+                self.emit(err(
+                    "E0103",
+                    format!("the functional `{n}` needs a set: `{n}[C[i]]`"),
+                    e.span,
+                    "no set",
+                ));
                 return None;
             }
             self.unknown_name(n, e.span);
@@ -2385,16 +3031,31 @@ impl<'a> Lowerer<'a> {
         };
         match sym {
             Sym::Var { kind, first, len } => {
-                let slots: Vec<usize> = if len == 0 { vec![first] } else { (first..first + len).collect() };
-                let vals: Option<Vec<ExprId>> = slots.iter().map(|&k| self.var_value(kind, k, n, e, ctx, kb)).collect();
+                let slots: Vec<usize> = if len == 0 {
+                    vec![first]
+                } else {
+                    (first..first + len).collect()
+                };
+                let vals: Option<Vec<ExprId>> = slots
+                    .iter()
+                    .map(|&k| self.var_value(kind, k, n, e, ctx, kb))
+                    .collect();
                 let vals = vals?;
-                Some(if len == 0 { Val::S(vals[0]) } else { Val::V(vals) })
+                Some(if len == 0 {
+                    Val::S(vals[0])
+                } else {
+                    Val::V(vals)
+                })
             }
             Sym::Label => match ctx {
-                Ctx::Point { .. } => Some(Val::V((0..self.label_dim).map(|k| {
-                    let s = self.layout.label(k);
-                    self.g.var(s)
-                }).collect())),
+                Ctx::Point { .. } => Some(Val::V(
+                    (0..self.label_dim)
+                        .map(|k| {
+                            let s = self.layout.label(k);
+                            self.g.var(s)
+                        })
+                        .collect(),
+                )),
                 _ => {
                     self.not_here(n, "the label", e.span, ctx);
                     None
@@ -2408,11 +3069,20 @@ impl<'a> Lowerer<'a> {
                 }
             },
             Sym::T0 | Sym::Tf => match ctx {
-                Ctx::End => Some(Val::S(kb.var(&mut self.g, if matches!(sym, Sym::T0) { EndVar::T0 } else { EndVar::Tf }))),
+                Ctx::End => Some(Val::S(kb.var(
+                    &mut self.g,
+                    if matches!(sym, Sym::T0) {
+                        EndVar::T0
+                    } else {
+                        EndVar::Tf
+                    },
+                ))),
                 _ => {
                     // a fixed end is a constant
                     let fixed = self.time.as_ref().and_then(|t| match (&sym, &t.t0, &t.tf) {
-                        (Sym::T0, TimeEnd::Fixed(k), _) | (Sym::Tf, _, TimeEnd::Fixed(k)) => Some(k.clone()),
+                        (Sym::T0, TimeEnd::Fixed(k), _) | (Sym::Tf, _, TimeEnd::Fixed(k)) => {
+                            Some(k.clone())
+                        }
                         _ => None,
                     });
                     match fixed {
@@ -2427,7 +3097,17 @@ impl<'a> Lowerer<'a> {
             Sym::Data(id) => self.data_value(id, &[], e, kb),
             Sym::Size(k) => Some(Val::S(kb.param(&mut self.g, ParamRef::Size(k)))),
             Sym::Set(_) => {
-                self.emit(err("E0119", format!("`{n}` is a set, not a number"), e.span, "a set").with_help(format!("use a functional such as `T[{n}[i]]`, or a membership `l(tf) in {n}[..]`")));
+                self.emit(
+                    err(
+                        "E0119",
+                        format!("`{n}` is a set, not a number"),
+                        e.span,
+                        "a set",
+                    )
+                    .with_help(format!(
+                        "use a functional such as `T[{n}[i]]`, or a membership `l(tf) in {n}[..]`"
+                    )),
+                );
                 None
             }
             Sym::Let(k) => self.expand_let(k, &[], &[], e, ctx, kb),
@@ -2441,13 +3121,17 @@ impl<'a> Lowerer<'a> {
                 format!("{what} `{n}` has no single value in an endpoint expression"),
                 span,
                 "a function of time",
-            ).with_help(format!("write `{n}(t0)` or `{n}(tf)`, or wrap it in `integral(...)`")),
+            )
+            .with_help(format!(
+                "write `{n}(t0)` or `{n}(tf)`, or wrap it in `integral(...)`"
+            )),
             Ctx::Const { what: w } => err(
                 "E0119",
                 format!("{what} `{n}` cannot be used in {w}"),
                 span,
                 "not a constant",
-            ).with_help(format!("{w} must be made of numbers and data")),
+            )
+            .with_help(format!("{w} must be made of numbers and data")),
             Ctx::Point { what: w, .. } => err(
                 "E0119",
                 format!("{what} `{n}` cannot be used in {w}"),
@@ -2458,7 +3142,15 @@ impl<'a> Lowerer<'a> {
         self.emit(d);
     }
 
-    fn var_value(&mut self, kind: ast::VarKind, k: usize, n: &str, e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<ExprId> {
+    fn var_value(
+        &mut self,
+        kind: ast::VarKind,
+        k: usize,
+        n: &str,
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<ExprId> {
         match (kind, ctx) {
             (ast::VarKind::Static, Ctx::End) => Some(kb.var(&mut self.g, EndVar::Static(k))),
             (_, Ctx::Point { .. }) => {
@@ -2470,7 +3162,16 @@ impl<'a> Lowerer<'a> {
                 Some(self.g.var(slot))
             }
             (ast::VarKind::State, Ctx::End) | (ast::VarKind::Control, Ctx::End) => {
-                self.not_here(n, if kind == ast::VarKind::State { "state" } else { "control" }, e.span, ctx);
+                self.not_here(
+                    n,
+                    if kind == ast::VarKind::State {
+                        "state"
+                    } else {
+                        "control"
+                    },
+                    e.span,
+                    ctx,
+                );
                 None
             }
             (_, Ctx::Const { .. }) => {
@@ -2483,7 +3184,8 @@ impl<'a> Lowerer<'a> {
     fn component_alias(&mut self, n: &str, e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
         let split = n.find(|c: char| c.is_ascii_digit())?;
         let (base, digits) = n.split_at(split);
-        if base.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) || digits.starts_with('0') {
+        if base.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) || digits.starts_with('0')
+        {
             return None;
         }
         let k: usize = digits.parse().ok()?;
@@ -2499,20 +3201,37 @@ impl<'a> Lowerer<'a> {
         v.comps().get(k - 1).map(|x| Val::S(*x))
     }
 
-    fn expand_let(&mut self, k: usize, args: &[Val], arg_exprs: &[Expr], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn expand_let(
+        &mut self,
+        k: usize,
+        args: &[Val],
+        arg_exprs: &[Expr],
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         let (params, body) = (self.lets[k].params.clone(), self.lets[k].body);
         let want = params.as_ref().map(|p| p.len()).unwrap_or(0);
         if want != args.len() {
             self.emit(err(
                 "E0105",
-                format!("this definition takes {want} argument{}, got {}", if want == 1 { "" } else { "s" }, args.len()),
+                format!(
+                    "this definition takes {want} argument{}, got {}",
+                    if want == 1 { "" } else { "s" },
+                    args.len()
+                ),
                 e.span,
                 "wrong number of arguments",
             ));
             return None;
         }
         if self.let_depth >= MAX_LET_DEPTH {
-            self.emit(err("E0118", "definitions nest too deeply (recursive `let`?)", e.span, "here"));
+            self.emit(err(
+                "E0118",
+                "definitions nest too deeply (recursive `let`?)",
+                e.span,
+                "here",
+            ));
             return None;
         }
         // arguments are bound by name; outer loop variables stay visible
@@ -2551,7 +3270,16 @@ impl<'a> Lowerer<'a> {
                 if decl_shape.is_empty() {
                     format!("`{name}` is a scalar and cannot be indexed")
                 } else {
-                    format!("`{name}` has {} {}, got {}", decl_shape.len(), if decl_shape.len() == 1 { "index" } else { "indices" }, indices.len())
+                    format!(
+                        "`{name}` has {} {}, got {}",
+                        decl_shape.len(),
+                        if decl_shape.len() == 1 {
+                            "index"
+                        } else {
+                            "indices"
+                        },
+                        indices.len()
+                    )
                 },
                 extra.span,
                 "extra index",
@@ -2562,7 +3290,10 @@ impl<'a> Lowerer<'a> {
         for (k, ie) in indices.iter().enumerate() {
             let t = self.index_value(ie)?;
             self.check_data_index(id, k, &t, ie.span);
-            terms.push(IndexTerm { offset: t.offset - 1, ..t });
+            terms.push(IndexTerm {
+                offset: t.offset - 1,
+                ..t
+            });
         }
         // trailing extents must be fixed
         let rest = &decl_shape[indices.len()..];
@@ -2572,23 +3303,41 @@ impl<'a> Lowerer<'a> {
                 Extent::Fixed(n) => counts.push(*n),
                 Extent::Size(s) => {
                     let sname = self.sizes[*s].name.clone();
-                    self.emit(err(
-                        "E0103",
-                        format!("`{name}` needs an index along its {sname}-sized dimension here", ),
-                        e.span,
-                        format!("`{name}` is {name}{}", dims_text(&self.data_dims[id])),
-                    ).with_help(format!("index it, e.g. `{name}[i]` inside `for i in 1..{sname}`")));
+                    self.emit(
+                        err(
+                            "E0103",
+                            format!(
+                                "`{name}` needs an index along its {sname}-sized dimension here",
+                            ),
+                            e.span,
+                            format!("`{name}` is {name}{}", dims_text(&self.data_dims[id])),
+                        )
+                        .with_help(format!(
+                            "index it, e.g. `{name}[i]` inside `for i in 1..{sname}`"
+                        )),
+                    );
                     return None;
                 }
             }
         }
         let total: usize = counts.iter().product();
         if total > 4096 {
-            self.emit(err("E0118", format!("`{name}` is too large to use as a vector"), e.span, "here"));
+            self.emit(err(
+                "E0118",
+                format!("`{name}` is too large to use as a vector"),
+                e.span,
+                "here",
+            ));
             return None;
         }
         if counts.is_empty() {
-            return Some(Val::S(kb.param(&mut self.g, ParamRef::Data { data: id, index: terms })));
+            return Some(Val::S(kb.param(
+                &mut self.g,
+                ParamRef::Data {
+                    data: id,
+                    index: terms,
+                },
+            )));
         }
         let mut out = Vec::new();
         for flat in 0..total {
@@ -2602,7 +3351,13 @@ impl<'a> Lowerer<'a> {
             for p in pos {
                 idx.push(IndexTerm::constant(p as i64));
             }
-            out.push(kb.param(&mut self.g, ParamRef::Data { data: id, index: idx }));
+            out.push(kb.param(
+                &mut self.g,
+                ParamRef::Data {
+                    data: id,
+                    index: idx,
+                },
+            ));
         }
         Some(Val::V(out))
     }
@@ -2612,7 +3367,11 @@ impl<'a> Lowerer<'a> {
         let ext = &self.data[id].shape[k];
         let name = self.data[id].name.clone();
         let sizes = self.instance.as_ref().map(|i| i.sizes.clone()).or_else(|| {
-            let v: Option<Vec<usize>> = self.sizes.iter().map(|s| self.size_env.get(&s.name)).collect();
+            let v: Option<Vec<usize>> = self
+                .sizes
+                .iter()
+                .map(|s| self.size_env.get(&s.name))
+                .collect();
             v
         });
         let n = match ext {
@@ -2633,9 +3392,16 @@ impl<'a> Lowerer<'a> {
             },
             Some(l) => {
                 let lp = self.loops[l].clone();
-                let (Some(a), Some(b)) = (sv(lp.lo.size), sv(lp.hi.size)) else { return };
-                let (Some(c), Some(_)) = (sv(t.size), Some(())) else { return };
-                (a + lp.lo.offset + c + t.offset, b + lp.hi.offset + c + t.offset)
+                let (Some(a), Some(b)) = (sv(lp.lo.size), sv(lp.hi.size)) else {
+                    return;
+                };
+                let (Some(c), Some(_)) = (sv(t.size), Some(())) else {
+                    return;
+                };
+                (
+                    a + lp.lo.offset + c + t.offset,
+                    b + lp.hi.offset + c + t.offset,
+                )
             }
         };
         if lo > hi {
@@ -2647,18 +3413,28 @@ impl<'a> Lowerer<'a> {
             } else {
                 format!("index {lo}")
             };
-            self.emit(err(
-                "E0111",
-                format!("{what}, out of range for `{name}`, whose {} dimension has indices 1..{n}", data::ordinal(k + 1)),
-                span,
-                "out of range",
-            ).with_help("indices are 1-based: the first entry is `[1]`, the last `[n]`"));
+            self.emit(
+                err(
+                    "E0111",
+                    format!(
+                        "{what}, out of range for `{name}`, whose {} dimension has indices 1..{n}",
+                        data::ordinal(k + 1)
+                    ),
+                    span,
+                    "out of range",
+                )
+                .with_help("indices are 1-based: the first entry is `[1]`, the last `[n]`"),
+            );
         }
     }
 
     fn lower_deriv(&mut self, x: &Expr, e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
         match ctx {
-            Ctx::Point { what: "dynamics", .. } | Ctx::End | Ctx::Const { .. } => {
+            Ctx::Point {
+                what: "dynamics", ..
+            }
+            | Ctx::End
+            | Ctx::Const { .. } => {
                 self.emit(err(
                     "E0107",
                     "a derivative `'` is only allowed on the left of a dynamics equation or in integrands",
@@ -2674,7 +3450,11 @@ impl<'a> Lowerer<'a> {
                 for c in comps {
                     out.push(self.time_derivative(c, x.span)?);
                 }
-                Some(if out.len() == 1 && matches!(v, Val::S(_)) { Val::S(out[0]) } else { Val::V(out) })
+                Some(if out.len() == 1 && matches!(v, Val::S(_)) {
+                    Val::S(out[0])
+                } else {
+                    Val::V(out)
+                })
             }
         }
     }
@@ -2710,7 +3490,12 @@ impl<'a> Lowerer<'a> {
                     _ => None,
                 };
                 let Some(h) = h else {
-                    self.emit(err("E0118", "the derivative of a label needs an explicit connexion `label l = h(x, t)`", span, "here"));
+                    self.emit(err(
+                        "E0118",
+                        "the derivative of a label needs an explicit connexion `label l = h(x, t)`",
+                        span,
+                        "here",
+                    ));
                     return None;
                 };
                 self.time_derivative(h, span)?
@@ -2725,10 +3510,21 @@ impl<'a> Lowerer<'a> {
             };
             terms.push(self.g.mul(d, rate));
         }
-        Some(if terms.is_empty() { self.g.constant(0.0) } else { self.g.sum(&terms) })
+        Some(if terms.is_empty() {
+            self.g.constant(0.0)
+        } else {
+            self.g.sum(&terms)
+        })
     }
 
-    fn lower_sum(&mut self, bindings: &[ast::Binding], body: &Expr, e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn lower_sum(
+        &mut self,
+        bindings: &[ast::Binding],
+        body: &Expr,
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         let Some((b, rest)) = bindings.split_first() else {
             return self.try_expr(body, ctx, kb);
         };
@@ -2736,7 +3532,12 @@ impl<'a> Lowerer<'a> {
         let hi = self.size_expr(&b.hi)?;
         if lo.size.is_none() && hi.size.is_none() {
             if hi.offset - lo.offset >= MAX_UNROLL {
-                self.emit(err("E0118", format!("a literal range longer than {MAX_UNROLL}"), b.span, "too long"));
+                self.emit(err(
+                    "E0118",
+                    format!("a literal range longer than {MAX_UNROLL}"),
+                    b.span,
+                    "too long",
+                ));
                 return None;
             }
             let mut acc: Option<Val> = None;
@@ -2761,12 +3562,15 @@ impl<'a> Lowerer<'a> {
                 Ctx::Point { what, .. } | Ctx::Const { what } => what,
                 Ctx::End => "",
             };
-            self.emit(err(
-                "E0118",
-                format!("a sum over a data-sized range is not supported in {w} yet"),
-                e.span,
-                "data-sized sum",
-            ).with_help("sums over data are supported in the objective and `subject to`"));
+            self.emit(
+                err(
+                    "E0118",
+                    format!("a sum over a data-sized range is not supported in {w} yet"),
+                    e.span,
+                    "data-sized sum",
+                )
+                .with_help("sums over data are supported in the objective and `subject to`"),
+            );
             return None;
         }
         let id = self.new_loop(b, lo, hi);
@@ -2796,11 +3600,22 @@ impl<'a> Lowerer<'a> {
         Some(Val::S(kb.var(&mut self.g, EndVar::Sum(rid))))
     }
 
-    fn lower_index(&mut self, base: &Expr, indices: &[Expr], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn lower_index(
+        &mut self,
+        base: &Expr,
+        indices: &[Expr],
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         // flatten a[i][j] into a[i, j]
         let mut idx: Vec<&Expr> = indices.iter().collect();
         let mut b = base;
-        while let ExprKind::Index { base: bb, indices: ii } = &b.kind {
+        while let ExprKind::Index {
+            base: bb,
+            indices: ii,
+        } = &b.kind
+        {
             let mut v: Vec<&Expr> = ii.iter().collect();
             v.extend(idx);
             idx = v;
@@ -2810,7 +3625,10 @@ impl<'a> Lowerer<'a> {
             let v = self.try_expr(b, ctx, kb)?;
             return self.index_vector(v, &idx, "this expression", e);
         };
-        if self.lookup_scope(name).is_none() && !self.syms.contains_key(name) && FUNCTIONALS.contains(&name) {
+        if self.lookup_scope(name).is_none()
+            && !self.syms.contains_key(name)
+            && FUNCTIONALS.contains(&name)
+        {
             return self.lower_functional(name, &idx, &[], e, ctx, kb);
         }
         if let Some((Sym::Data(id), _)) = self.syms.get(name).cloned() {
@@ -2819,7 +3637,15 @@ impl<'a> Lowerer<'a> {
             }
         }
         if let Some((Sym::Set(_), _)) = self.syms.get(name) {
-            self.emit(err("E0119", format!("`{name}[..]` is a set, not a number"), e.span, "a set").with_help(format!("use a functional such as `T[{name}[..]]`")));
+            self.emit(
+                err(
+                    "E0119",
+                    format!("`{name}[..]` is a set, not a number"),
+                    e.span,
+                    "a set",
+                )
+                .with_help(format!("use a functional such as `T[{name}[..]]`")),
+            );
             return None;
         }
         let v = self.try_expr(b, ctx, kb)?;
@@ -2829,13 +3655,23 @@ impl<'a> Lowerer<'a> {
     fn index_vector(&mut self, v: Val, idx: &[&Expr], name: &str, e: &Expr) -> Option<Val> {
         let comps = match v {
             Val::S(_) => {
-                self.emit(err("E0103", format!("`{name}` is a scalar and cannot be indexed"), e.span, "index of a scalar"));
+                self.emit(err(
+                    "E0103",
+                    format!("`{name}` is a scalar and cannot be indexed"),
+                    e.span,
+                    "index of a scalar",
+                ));
                 return None;
             }
             Val::V(c) => c,
         };
         if idx.len() != 1 {
-            self.emit(err("E0103", format!("`{name}` is a vector: one index, got {}", idx.len()), e.span, "wrong number of indices"));
+            self.emit(err(
+                "E0103",
+                format!("`{name}` is a vector: one index, got {}", idx.len()),
+                e.span,
+                "wrong number of indices",
+            ));
             return None;
         }
         let k = self.literal_component(idx[0], name, comps.len())?;
@@ -2843,26 +3679,51 @@ impl<'a> Lowerer<'a> {
     }
 
     /// `T[C[i]]`, `R[C[i]](rate)`, `S[C[i]](score[, rate, threshold])`.
-    fn lower_functional(&mut self, f: &str, idx: &[&Expr], args: &[Expr], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn lower_functional(
+        &mut self,
+        f: &str,
+        idx: &[&Expr],
+        args: &[Expr],
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         if !self.functional_allowed(ctx, f, e.span) {
             return None;
         }
         let [target] = idx else {
-            self.emit(err("E0103", format!("`{f}` takes one set: `{f}[C[i]]`"), e.span, "wrong number of indices"));
+            self.emit(err(
+                "E0103",
+                format!("`{f}` takes one set: `{f}[C[i]]`"),
+                e.span,
+                "wrong number of indices",
+            ));
             return None;
         };
         let (sname, sidx): (&str, Vec<Expr>) = match &target.kind {
-            ExprKind::Index { base, indices } if base.as_name().is_some() => (base.as_name().unwrap_or_default(), indices.clone()),
+            ExprKind::Index { base, indices } if base.as_name().is_some() => {
+                (base.as_name().unwrap_or_default(), indices.clone())
+            }
             ExprKind::Name(n) => (n.as_str(), Vec::new()),
             _ => {
-                self.emit(err("E0119", format!("`{f}[..]` takes a city: `{f}[C[i]]`"), target.span, "not a city"));
+                self.emit(err(
+                    "E0119",
+                    format!("`{f}[..]` takes a city: `{f}[C[i]]`"),
+                    target.span,
+                    "not a city",
+                ));
                 return None;
             }
         };
         let sid = match self.syms.get(sname).cloned() {
             Some((Sym::Set(s), _)) => s,
             Some((sym, _)) => {
-                self.emit(err("E0119", format!("`{sname}` is a {}, not a set", sym_kind(&sym)), target.span, "not a set"));
+                self.emit(err(
+                    "E0119",
+                    format!("`{sname}` is a {}, not a set", sym_kind(&sym)),
+                    target.span,
+                    "not a set",
+                ));
                 return None;
             }
             None => {
@@ -2877,44 +3738,76 @@ impl<'a> Lowerer<'a> {
             _ => &[0],
         };
         if !want.contains(&args.len()) {
-            let w = want.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(" or ");
-            self.emit(err(
-                "E0105",
-                format!("`{f}[..]` takes {w} argument{}, got {}", if want == [1] { "" } else { "s" }, args.len()),
-                e.span,
-                "wrong number of arguments",
-            ).with_help(match f {
-                "R" => "the return functional takes a rate: `R[C[i]](rate)`",
-                "S" => "the score takes `S[C[i]](sigma[i])` or `S[C[i]](sigma[i], rate, r[i])`",
-                _ => "write it without arguments, e.g. `T[C[i]]`",
-            }));
+            let w = want
+                .iter()
+                .map(|a| a.to_string())
+                .collect::<Vec<_>>()
+                .join(" or ");
+            self.emit(
+                err(
+                    "E0105",
+                    format!(
+                        "`{f}[..]` takes {w} argument{}, got {}",
+                        if want == [1] { "" } else { "s" },
+                        args.len()
+                    ),
+                    e.span,
+                    "wrong number of arguments",
+                )
+                .with_help(match f {
+                    "R" => "the return functional takes a rate: `R[C[i]](rate)`",
+                    "S" => "the score takes `S[C[i]](sigma[i])` or `S[C[i]](sigma[i], rate, r[i])`",
+                    _ => "write it without arguments, e.g. `T[C[i]]`",
+                }),
+            );
             return None;
         }
         let point = |this: &mut Self, a: &Expr, what: &'static str| -> Option<Kernel> {
             let mut pk = KB::default();
-            let v = this.try_expr(a, Ctx::Point { what, smooth: false }, &mut pk)?;
+            let v = this.try_expr(
+                a,
+                Ctx::Point {
+                    what,
+                    smooth: false,
+                },
+                &mut pk,
+            )?;
             let x = this.scalar(v, a, what);
-            Some(Kernel { expr: x, params: pk.params })
+            Some(Kernel {
+                expr: x,
+                params: pk.params,
+            })
         };
         let constant = |this: &mut Self, a: &Expr, what: &'static str| -> Option<Kernel> {
             let mut pk = KB::default();
             let v = this.try_expr(a, Ctx::Const { what }, &mut pk)?;
             let x = this.scalar(v, a, what);
-            Some(Kernel { expr: x, params: pk.params })
+            Some(Kernel {
+                expr: x,
+                params: pk.params,
+            })
         };
         let kind = match f {
             "T" => FunctionalKind::TimeOnTask,
             "D" => FunctionalKind::Degree,
             "W" => FunctionalKind::Walk,
-            "R" => FunctionalKind::Return { rate: point(self, &args[0], "a return rate")? },
+            "R" => FunctionalKind::Return {
+                rate: point(self, &args[0], "a return rate")?,
+            },
             _ => {
                 let score = constant(self, &args[0], "a score")?;
                 if args.len() == 3 {
                     // the second argument is `R[C[i]](rate)` (of the same city) or a rate
                     let rate_expr = match &args[1].kind {
-                        ExprKind::Call { callee, args: rargs } if rargs.len() == 1 => match &callee.kind {
-                            ExprKind::Index { base, indices } if base.as_name() == Some("R") && !self.syms.contains_key("R") => {
-                                let same = indices.len() == 1 && indices[0] == **target;
+                        ExprKind::Call {
+                            callee,
+                            args: rargs,
+                        } if rargs.len() == 1 => match &callee.kind {
+                            ExprKind::Index { base, indices }
+                                if base.as_name() == Some("R") && !self.syms.contains_key("R") =>
+                            {
+                                let same =
+                                    indices.len() == 1 && self.same_member(&indices[0], target);
                                 if !same {
                                     self.emit(err("E0119", "the return in `S[..](score, R[..](rate), threshold)` must be of the same city", args[1].span, "another city"));
                                     return None;
@@ -2927,36 +3820,78 @@ impl<'a> Lowerer<'a> {
                     };
                     let rate = point(self, rate_expr, "a return rate")?;
                     let th = constant(self, &args[2], "a return threshold")?;
-                    FunctionalKind::Score { score, rate: Some(rate), threshold: Some(th) }
+                    FunctionalKind::Score {
+                        score,
+                        rate: Some(rate),
+                        threshold: Some(th),
+                    }
                 } else {
-                    FunctionalKind::Score { score, rate: None, threshold: None }
+                    FunctionalKind::Score {
+                        score,
+                        rate: None,
+                        threshold: None,
+                    }
                 }
             }
         };
         let loops = self.open_loops.clone();
-        let existing = self.functionals.iter().position(|g| g.kind == kind && g.set == sid && g.member == member && g.loops == loops);
+        let existing = self
+            .functionals
+            .iter()
+            .position(|g| g.kind == kind && g.set == sid && g.member == member && g.loops == loops);
         let id = match existing {
             Some(k) => k,
             None => {
-                self.functionals.push(Functional { kind, set: sid, member, loops, span: e.span });
+                self.functionals.push(Functional {
+                    kind,
+                    set: sid,
+                    member,
+                    loops,
+                    span: e.span,
+                });
                 self.functionals.len() - 1
             }
         };
         Some(Val::S(kb.var(&mut self.g, EndVar::Functional(id))))
     }
 
-    fn lower_call(&mut self, callee: &Expr, args: &[Expr], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn lower_call(
+        &mut self,
+        callee: &Expr,
+        args: &[Expr],
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         // R[C[i]](rate), S[C[i]](...)
         if let ExprKind::Index { base, indices } = &callee.kind {
             if let Some(f) = base.as_name() {
-                if FUNCTIONALS.contains(&f) && !self.syms.contains_key(f) && self.lookup_scope(f).is_none() {
+                if FUNCTIONALS.contains(&f)
+                    && !self.syms.contains_key(f)
+                    && self.lookup_scope(f).is_none()
+                {
                     let idx: Vec<&Expr> = indices.iter().collect();
                     return self.lower_functional(f, &idx, args, e, ctx, kb);
                 }
             }
         }
+        // p[3](tf): a component at an end
+        if let (ExprKind::Index { base, indices }, [arg]) = (&callee.kind, args) {
+            if let (Some(n), Some(at)) = (base.as_name(), arg.as_name()) {
+                if matches!(self.syms.get(n), Some((Sym::Var { .. } | Sym::Label, _))) {
+                    let v = self.value_at(n, at, arg, e, ctx, kb)?;
+                    let idx: Vec<&Expr> = indices.iter().collect();
+                    return self.index_vector(v, &idx, n, e);
+                }
+            }
+        }
         let Some(name) = callee.as_name() else {
-            self.emit(err("E0119", "only functions and definitions can be called", callee.span, "not a function"));
+            self.emit(err(
+                "E0119",
+                "only functions and definitions can be called",
+                callee.span,
+                "not a function",
+            ));
             return None;
         };
         // v(t0), v(tf), v(t)
@@ -2976,7 +3911,12 @@ impl<'a> Lowerer<'a> {
             return self.expand_let(k, &vals, args, e, ctx, kb);
         }
         if let Some((sym, _)) = self.syms.get(name).cloned() {
-            self.emit(err("E0119", format!("`{name}` is a {} and cannot be called", sym_kind(&sym)), callee.span, "not a function"));
+            self.emit(err(
+                "E0119",
+                format!("`{name}` is a {} and cannot be called", sym_kind(&sym)),
+                callee.span,
+                "not a function",
+            ));
             return None;
         }
         if DISTS.contains(&name) {
@@ -2992,7 +3932,12 @@ impl<'a> Lowerer<'a> {
                 comps.extend(self.try_expr(a, ctx, kb)?.comps());
             }
             if comps.is_empty() {
-                self.emit(err("E0105", format!("`{name}` needs at least one argument"), e.span, "no arguments"));
+                self.emit(err(
+                    "E0105",
+                    format!("`{name}` needs at least one argument"),
+                    e.span,
+                    "no arguments",
+                ));
                 return None;
             }
             let g = &mut self.g;
@@ -3014,11 +3959,24 @@ impl<'a> Lowerer<'a> {
         }
         let Some(op) = Op::function_by_name(name) else {
             if SHAPES.contains(&name) {
-                self.emit(err("E0119", format!("`{name}(...)` is a set, not a number"), e.span, "a set").with_help("sets are used in `city`, `forbid` and `in` conditions"));
+                self.emit(
+                    err(
+                        "E0119",
+                        format!("`{name}(...)` is a set, not a number"),
+                        e.span,
+                        "a set",
+                    )
+                    .with_help("sets are used in `city`, `forbid` and `in` conditions"),
+                );
                 return None;
             }
             if FUNCTIONALS.contains(&name) {
-                self.emit(err("E0103", format!("the functional `{name}` is indexed by a set: `{name}[C[i]]`"), e.span, "written as a call"));
+                self.emit(err(
+                    "E0103",
+                    format!("the functional `{name}` is indexed by a set: `{name}[C[i]]`"),
+                    e.span,
+                    "written as a call",
+                ));
                 return None;
             }
             self.unknown_name(name, callee.span);
@@ -3031,7 +3989,12 @@ impl<'a> Lowerer<'a> {
         if args.len() != op.arity() && !variadic {
             self.emit(err(
                 "E0105",
-                format!("`{name}` takes {} argument{}, got {}", op.arity(), if op.arity() == 1 { "" } else { "s" }, args.len()),
+                format!(
+                    "`{name}` takes {} argument{}, got {}",
+                    op.arity(),
+                    if op.arity() == 1 { "" } else { "s" },
+                    args.len()
+                ),
                 e.span,
                 "wrong number of arguments",
             ));
@@ -3052,13 +4015,26 @@ impl<'a> Lowerer<'a> {
         Some(Val::S(acc))
     }
 
-    fn value_at(&mut self, name: &str, at: &str, arg: &Expr, e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn value_at(
+        &mut self,
+        name: &str,
+        at: &str,
+        arg: &Expr,
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         let end = match at {
             "t0" => Some(End::Start),
             "tf" => Some(End::Final),
             a if a == self.time_var => None,
             _ => {
-                self.emit(err("E0119", format!("`{name}(..)` is a value at `t0` or `tf`"), arg.span, "not `t0`/`tf`"));
+                self.emit(err(
+                    "E0119",
+                    format!("`{name}(..)` is a value at `t0` or `tf`"),
+                    arg.span,
+                    "not `t0`/`tf`",
+                ));
                 return None;
             }
         };
@@ -3071,37 +4047,89 @@ impl<'a> Lowerer<'a> {
                 Ctx::Point { what, .. } | Ctx::Const { what } => what,
                 Ctx::End => "",
             };
-            self.emit(err("E0108", format!("`{name}({at})` is an endpoint value and cannot be used in {w}"), e.span, "endpoint value").with_help("endpoint values belong in `subject to` and the objective"));
+            self.emit(
+                err(
+                    "E0108",
+                    format!("`{name}({at})` is an endpoint value and cannot be used in {w}"),
+                    e.span,
+                    "endpoint value",
+                )
+                .with_help("endpoint values belong in `subject to` and the objective"),
+            );
             return None;
         }
         match self.syms.get(name).cloned() {
-            Some((Sym::Var { kind: ast::VarKind::State, first, len }, _)) => {
-                let ids: Vec<ExprId> = (first..first + len.max(1)).map(|k| kb.var(&mut self.g, EndVar::State { at: end, index: k })).collect();
-                Some(if len == 0 { Val::S(ids[0]) } else { Val::V(ids) })
+            Some((
+                Sym::Var {
+                    kind: ast::VarKind::State,
+                    first,
+                    len,
+                },
+                _,
+            )) => {
+                let ids: Vec<ExprId> = (first..first + len.max(1))
+                    .map(|k| kb.var(&mut self.g, EndVar::State { at: end, index: k }))
+                    .collect();
+                Some(if len == 0 {
+                    Val::S(ids[0])
+                } else {
+                    Val::V(ids)
+                })
             }
             Some((Sym::Label, _)) => {
-                let ids: Vec<ExprId> = (0..self.label_dim).map(|k| kb.var(&mut self.g, EndVar::Label { at: end, index: k })).collect();
+                let ids: Vec<ExprId> = (0..self.label_dim)
+                    .map(|k| kb.var(&mut self.g, EndVar::Label { at: end, index: k }))
+                    .collect();
                 Some(Val::V(ids))
             }
-            Some((Sym::Var { kind: ast::VarKind::Static, .. }, _)) => self.lower_name(name, e, ctx, kb),
+            Some((
+                Sym::Var {
+                    kind: ast::VarKind::Static,
+                    ..
+                },
+                _,
+            )) => self.lower_name(name, e, ctx, kb),
             _ => {
-                self.emit(err("E0118", format!("`{name}({at})`: only states and the label have endpoint values"), e.span, "here"));
+                self.emit(err(
+                    "E0118",
+                    format!("`{name}({at})`: only states and the label have endpoint values"),
+                    e.span,
+                    "here",
+                ));
                 None
             }
         }
     }
 
     /// `dist(v)` = `∫ ‖v'‖₂ dt` (`dist1`, `distinf` for the other norms).
-    fn lower_dist(&mut self, name: &str, args: &[Expr], e: &Expr, ctx: Ctx, kb: &mut KB) -> Option<Val> {
+    fn lower_dist(
+        &mut self,
+        name: &str,
+        args: &[Expr],
+        e: &Expr,
+        ctx: Ctx,
+        kb: &mut KB,
+    ) -> Option<Val> {
         if !self.functional_allowed(ctx, name, e.span) {
             return None;
         }
         if args.len() != 1 {
-            self.emit(err("E0105", format!("`{name}` takes 1 argument (the curve, e.g. the label), got {}", args.len()), e.span, "wrong number of arguments"));
+            self.emit(err(
+                "E0105",
+                format!(
+                    "`{name}` takes 1 argument (the curve, e.g. the label), got {}",
+                    args.len()
+                ),
+                e.span,
+                "wrong number of arguments",
+            ));
             return None;
         }
         let mut pk = KB::default();
-        let pctx = Ctx::Point { what: "a distance", smooth: false };
+        let pctx = Ctx::Point {
+            what: "a distance",
+            smooth: false,
+        };
         let v = self.try_expr(&args[0], pctx, &mut pk)?;
         let mut rates = Vec::new();
         for c in v.comps() {
@@ -3129,7 +4157,10 @@ impl<'a> Lowerer<'a> {
         let id = self.integrals.len();
         self.integrals.push(Integral {
             kind: IntegralKind::Distance { norm },
-            integrand: Kernel { expr: integrand, params: pk.params },
+            integrand: Kernel {
+                expr: integrand,
+                params: pk.params,
+            },
             loops: self.open_loops.clone(),
             span: e.span,
         });
@@ -3222,7 +4253,11 @@ fn substitute_loop(p: &ParamRef, index: Option<LoopId>, member: IndexTerm) -> Pa
                 .collect(),
         },
         (ParamRef::LoopValue(x), Some(l)) if *x == l => match member {
-            IndexTerm { var: Some(v), size: None, offset: 0 } => ParamRef::LoopValue(v),
+            IndexTerm {
+                var: Some(v),
+                size: None,
+                offset: 0,
+            } => ParamRef::LoopValue(v),
             _ => p.clone(),
         },
         _ => p.clone(),
@@ -3231,7 +4266,11 @@ fn substitute_loop(p: &ParamRef, index: Option<LoopId>, member: IndexTerm) -> Pa
 
 /// Rebuilds the expression `root` with leaves replaced by `leaf(id, node)`
 /// where it returns `Some`. Iterative over the reachable nodes.
-pub fn rebuild(g: &mut Graph, root: ExprId, leaf: impl Fn(ExprId, &Node) -> Option<ExprId>) -> ExprId {
+pub fn rebuild(
+    g: &mut Graph,
+    root: ExprId,
+    leaf: impl Fn(ExprId, &Node) -> Option<ExprId>,
+) -> ExprId {
     let order = g.reachable(&[root]);
     let mut map: HashMap<ExprId, ExprId> = HashMap::new();
     for id in order {
@@ -3253,11 +4292,25 @@ pub fn rebuild(g: &mut Graph, root: ExprId, leaf: impl Fn(ExprId, &Node) -> Opti
     map.get(&root).copied().unwrap_or(root)
 }
 
+fn contains_table(s: &SetShape) -> bool {
+    match s {
+        SetShape::PolygonTable { .. } => true,
+        SetShape::Union(a, b) | SetShape::Intersect(a, b) | SetShape::Minus(a, b) => {
+            contains_table(a) || contains_table(b)
+        }
+        _ => false,
+    }
+}
+
 /// Every expression a shape holds.
 pub fn shape_exprs(s: &SetShape) -> Vec<ExprId> {
     match s {
         SetShape::Ball { center, radius } => center.iter().copied().chain([*radius]).collect(),
-        SetShape::Ellipse { center, axes, angle } => center.iter().chain(axes).copied().chain(*angle).collect(),
+        SetShape::Ellipse {
+            center,
+            axes,
+            angle,
+        } => center.iter().chain(axes).copied().chain(*angle).collect(),
         SetShape::Box { lo, hi } => lo.iter().chain(hi).copied().collect(),
         SetShape::Polygon { vertices } => vertices.iter().flat_map(|v| v.iter().copied()).collect(),
         SetShape::HalfSpace { normal, offset } => normal.iter().copied().chain([*offset]).collect(),
@@ -3267,6 +4320,6 @@ pub fn shape_exprs(s: &SetShape) -> Vec<ExprId> {
             v.extend(shape_exprs(b));
             v
         }
-        SetShape::Ref { .. } => Vec::new(),
+        SetShape::Ref { .. } | SetShape::PolygonTable { .. } => Vec::new(),
     }
 }

@@ -58,7 +58,11 @@ pub fn parse_bytes(src: &[u8]) -> Result<File, Vec<Diagnostic>> {
                 "E0001",
                 format!("the file is not valid UTF-8 (byte offset {at})"),
                 Span::new(at, at + len),
-                format!("invalid byte{} {}", if len > 1 { "s" } else { "" }, bytes.join(" ")),
+                format!(
+                    "invalid byte{} {}",
+                    if len > 1 { "s" } else { "" },
+                    bytes.join(" ")
+                ),
             )
             .with_help("save the model as UTF-8 text")])
         }
@@ -139,7 +143,7 @@ fn scan_into(src: &str, comments: &mut Vec<(usize, usize)>) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     let mut stack: Vec<(char, usize)> = Vec::new();
     let mut bars = 0usize; // open |…| / ‖…‖ (heuristic, see below)
-    // Whether the last significant char ends an operand (then a `|` closes).
+                           // Whether the last significant char ends an operand (then a `|` closes).
     let mut operand_end = false;
     let mut chars = src.char_indices().peekable();
     let mut saw_code = false;
@@ -314,7 +318,10 @@ fn scan_into(src: &str, comments: &mut Vec<(usize, usize)>) -> Vec<Diagnostic> {
         )
         .with_secondary(Span::point(src.trim_end().len()), "the file ends here");
         for &(o, a) in stack.iter().rev().skip(1) {
-            d = d.with_secondary(Span::new(a, a + 1), format!("this `{o}` is not closed either"));
+            d = d.with_secondary(
+                Span::new(a, a + 1),
+                format!("this `{o}` is not closed either"),
+            );
         }
         let what = if open == '{' { "block" } else { "group" };
         diags.push(d.with_help(format!(
@@ -328,7 +335,7 @@ fn scan_into(src: &str, comments: &mut Vec<(usize, usize)>) -> Vec<Diagnostic> {
             Diagnostic::error(
                 "E0012",
                 "the file contains no model",
-                Span::point(src.len()),
+                Span::point(0),
                 "expected `problem NAME` here",
             )
             .with_help("a model starts with `problem <name>`, see docs/SYNTAX.md"),
@@ -355,22 +362,22 @@ pub fn rule_name(rule: Rule) -> Option<&'static str> {
     use Rule::*;
     Some(match rule {
         problem_decl | kw_problem => "`problem`",
-        time_decl | vars_decl | data_decl | label_decl | let_decl | dynamics_block
-        | path_block | constraints_block | set_decl | objective | kw_time | kw_data | kw_label
-        | kw_let | kw_dynamics | kw_path | kw_subject | var_kind | sense | set_role
-        | kw_state | kw_control | kw_static | kw_city | kw_forbid | kw_minimize
-        | kw_maximize => "a declaration",
+        time_decl | vars_decl | data_decl | label_decl | let_decl | dynamics_block | path_block
+        | constraints_block | set_decl | objective | kw_time | kw_data | kw_label | kw_let
+        | kw_dynamics | kw_path | kw_subject | var_kind | sense | set_role | kw_state
+        | kw_control | kw_static | kw_city | kw_forbid | kw_minimize | kw_maximize => {
+            "a declaration"
+        }
         EOI => "end of file",
         ident => "a name",
         number => "a number",
-        expr | sum_expr | integral_expr | paren | array | abs_expr | norm_expr | neg | pos => {
-            "an expression"
-        }
+        expr | sum_expr | integral_expr | paren | array | num_list | num_table | abs_expr
+        | norm_expr | neg | pos => "an expression",
         add | sub | mul | div | pow | prime | call_args | index_args => "an operator",
         semi => "`;`",
         tcomma => "`,`",
         stmt | simple_stmt | for_block => "a statement",
-        rel_tail | rel_op => "`=`, `<=` or `>=`",
+        rel_tail | rel_op => "a relation (`=`, `<=`, `>=`)",
         member_tail => "`in`",
         trailing_for | kw_for => "`for`",
         block => "`{`",
@@ -423,15 +430,39 @@ fn found_at(src: &str, pos: usize) -> (String, Span) {
 
 /// Reserved words.
 pub const KEYWORDS: &[&str] = &[
-    "problem", "time", "state", "control", "static", "data", "label", "let", "dynamics",
-    "path", "subject", "to", "city", "forbid", "minimize", "maximize", "for", "in", "on",
-    "during", "where", "free", "sum", "integral", "union", "intersect", "minus",
+    "problem",
+    "time",
+    "state",
+    "control",
+    "static",
+    "data",
+    "label",
+    "let",
+    "dynamics",
+    "path",
+    "subject",
+    "to",
+    "city",
+    "forbid",
+    "minimize",
+    "maximize",
+    "for",
+    "in",
+    "on",
+    "during",
+    "where",
+    "free",
+    "sum",
+    "integral",
+    "union",
+    "intersect",
+    "minus",
 ];
 
 /// Words that start a top-level declaration.
 const ITEM_KEYWORDS: &[&str] = &[
-    "time", "state", "control", "static", "data", "label", "let", "dynamics", "path",
-    "subject", "city", "forbid", "minimize", "maximize",
+    "time", "state", "control", "static", "data", "label", "let", "dynamics", "path", "subject",
+    "city", "forbid", "minimize", "maximize",
 ];
 
 fn edit_distance(a: &str, b: &str) -> usize {
@@ -521,14 +552,14 @@ fn pest_error(src: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
         "`;`" => 0,
         "a declaration" => 1,
         "a statement" => 2,
-        "`=`, `<=` or `>=`" => 3,
+        "a relation (`=`, `<=`, `>=`)" => 3,
         "end of file" => 9,
         "an operator" => 8,
         _ => 5,
     };
     names.sort_by_key(|s| order(s));
     for n in names {
-        if n == "`=`, `<=` or `>=`" && expected.iter().any(|e| e == "`=`") {
+        if n == "a relation (`=`, `<=`, `>=`)" && expected.iter().any(|e| e == "`=`") {
             expected.retain(|e| e != "`=`");
         }
         push(&mut expected, n);
@@ -633,7 +664,6 @@ struct Builder<'s> {
     pratt: PrattParser<Rule>,
     set_pratt: PrattParser<Rule>,
 }
-
 
 /// Children that carry syntax (keywords and punctuation rules dropped).
 fn kids<'i>(p: Pair<'i, Rule>) -> impl Iterator<Item = Pair<'i, Rule>> {
@@ -1398,6 +1428,44 @@ impl<'s> Builder<'s> {
                 let (items, d) = self.exprs_d(kids(p))?;
                 self.mk(ExprKind::Array(items), span, d + 1)
             }
+            Rule::num_table => {
+                // Rows are the bracketed segments (no nesting inside a row).
+                let text = p.as_str();
+                let mut rows = Vec::new();
+                let mut d = 0;
+                let mut from = 1;
+                while let Some(open) = text[from..].find('[').map(|k| from + k) {
+                    let close = text[open..].find(']').map(|k| open + k).ok_or(Abort)?;
+                    let items = self.num_list(&text[open..=close], span.start + open);
+                    let rd = if items
+                        .iter()
+                        .any(|e| matches!(e.kind, ExprKind::Unary { .. }))
+                    {
+                        3
+                    } else {
+                        2
+                    };
+                    d = d.max(rd);
+                    rows.push(Expr {
+                        kind: ExprKind::Array(items),
+                        span: Span::new(span.start + open, span.start + close + 1),
+                    });
+                    from = close + 1;
+                }
+                self.mk(ExprKind::Array(rows), span, d + 1)
+            }
+            Rule::num_list => {
+                let items = self.num_list(p.as_str(), span.start);
+                let d = if items
+                    .iter()
+                    .any(|e| matches!(e.kind, ExprKind::Unary { .. }))
+                {
+                    2
+                } else {
+                    1
+                };
+                self.mk(ExprKind::Array(items), span, d + 1)
+            }
             Rule::abs_expr | Rule::norm_expr => {
                 let is_abs = p.as_rule() == Rule::abs_expr;
                 let x = self.expr_d(kids(p).next().ok_or(Abort)?)?;
@@ -1410,6 +1478,44 @@ impl<'s> Builder<'s> {
             }
             _ => Err(Abort),
         }
+    }
+
+    /// The elements of a `num_list` token (`[1, -2.5, +3]`), with the same
+    /// tree and spans the general rules would give.
+    fn num_list(&self, text: &str, base: usize) -> Vec<Expr> {
+        let ws = |c: char| matches!(c, ' ' | '\t' | '\r' | '\n');
+        let inner = &text[1..text.len() - 1];
+        let mut out = Vec::new();
+        let mut off = 1; // offset of `inner` in `text`
+        for part in inner.split(',') {
+            let lead = part.len() - part.trim_start_matches(ws).len();
+            let item = part.trim_matches(ws);
+            if !item.is_empty() {
+                let start = base + off + lead;
+                let end = start + item.len();
+                let (sign, digits) = match item.as_bytes()[0] {
+                    b'-' | b'+' => (Some(item.as_bytes()[0]), item[1..].trim_start_matches(ws)),
+                    _ => (None, item),
+                };
+                let nspan = Span::new(end - digits.len(), end);
+                let num = Expr {
+                    kind: self.number(digits, nspan),
+                    span: nspan,
+                };
+                out.push(match sign {
+                    None => num,
+                    Some(c) => Expr {
+                        kind: ExprKind::Unary {
+                            op: if c == b'-' { UnOp::Neg } else { UnOp::Pos },
+                            arg: Box::new(num),
+                        },
+                        span: Span::new(start, end),
+                    },
+                });
+            }
+            off += part.len() + 1;
+        }
+        out
     }
 
     fn number(&self, text: &str, span: Span) -> ExprKind {

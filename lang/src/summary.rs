@@ -80,7 +80,9 @@ pub fn summarize(m: &Model, inst: Option<&Instance>) -> Summary {
     }
     let (cp, _) = g.jacobian(&c, &wrt);
     // multipliers: param slots far above any kernel's params
-    let lam: Vec<ExprId> = (0..c.len()).map(|k| g.param(1_000_000 + k as u32)).collect();
+    let lam: Vec<ExprId> = (0..c.len())
+        .map(|k| g.param(1_000_000 + k as u32))
+        .collect();
     let hess = g
         .hessian_lagrangian(&c, &lam, &wrt)
         .map(|(p, _)| p.nnz())
@@ -135,8 +137,8 @@ impl Summary {
     pub fn render(&self) -> String {
         let mut o = String::new();
         let with = |n: usize, inst: Option<usize>, what: &str| match inst {
-            Some(k) => format!("{n} {what} ({k} with this data)"),
-            None => format!("{n} {what}"),
+            Some(k) => format!("{what} {n} ({k} with this data)"),
+            None => format!("{what} {n}"),
         };
         let _ = writeln!(o, "model {}: ok", self.name);
         let _ = writeln!(
@@ -147,8 +149,8 @@ impl Summary {
         let _ = writeln!(
             o,
             "  sets:        {}, {}",
-            with(self.city_sets, self.cities, "city declarations"),
-            with(self.forbid_sets, self.forbids, "forbidden-set declarations")
+            with(self.city_sets, self.cities, "cities"),
+            with(self.forbid_sets, self.forbids, "forbidden")
         );
         let _ = writeln!(
             o,
@@ -159,7 +161,11 @@ impl Summary {
             o,
             "  constraints: {}, {}",
             with(self.path, self.path_instances, "path"),
-            with(self.constraints, self.constraint_instances, "endpoint/functional")
+            with(
+                self.constraints,
+                self.constraint_instances,
+                "endpoint/functional"
+            )
         );
         let _ = writeln!(o, "  objective:   {}", self.objective);
         let _ = writeln!(

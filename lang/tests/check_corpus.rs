@@ -32,10 +32,11 @@ fn sorted_files(dir: &Path, prefix: &str, ext: &str) -> Vec<PathBuf> {
 
 fn run(model: &Path, data: Option<&Path>) -> driver::Outcome {
     let bytes = std::fs::read(model).expect("model file");
-    let name = format!(
-        "{}",
-        model.file_name().and_then(|n| n.to_str()).unwrap_or("model")
-    );
+    let name = model
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("model")
+        .to_string();
     let data_text = data.map(|d| std::fs::read_to_string(d).expect("data file"));
     let data_name = data.map(|d| {
         d.file_name()
@@ -94,7 +95,9 @@ fn every_sem_file_has_an_error_or_warning_code() {
             .map(|d| d.code)
             .collect();
         assert!(
-            codes.iter().all(|c| c.starts_with("E01") || c.starts_with("W01")),
+            codes
+                .iter()
+                .all(|c| c.starts_with("E01") || c.starts_with("W01")),
             "{}: {codes:?}",
             f.display()
         );
@@ -113,7 +116,12 @@ fn examples_pass_check() {
         if data.exists() {
             let out = run(m, Some(&data));
             if out.has_errors() || out.summary.is_none() {
-                failures.push(format!("{} with {}:\n{}", m.display(), data.display(), out.render()));
+                failures.push(format!(
+                    "{} with {}:\n{}",
+                    m.display(),
+                    data.display(),
+                    out.render()
+                ));
             }
             checked_with_data += 1;
         }

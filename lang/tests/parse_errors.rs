@@ -15,7 +15,10 @@ fn parse_error_corpus() {
         .map(|e| e.unwrap().path())
         .filter(|p| {
             p.extension().is_some_and(|x| x == "tgx")
-                && p.file_name().unwrap().to_string_lossy().starts_with("parse_")
+                && p.file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with("parse_")
         })
         .collect();
     files.sort();
@@ -34,7 +37,10 @@ fn parse_error_corpus() {
         };
         assert!(!diags.is_empty());
         for d in &diags {
-            assert!(d.span().start <= bytes.len() && d.span().end <= bytes.len(), "{name}");
+            assert!(
+                d.span().start <= bytes.len() && d.span().end <= bytes.len(),
+                "{name}"
+            );
             assert!(d.code.starts_with("E00"), "{name}: {}", d.code);
         }
         let src = String::from_utf8_lossy(&bytes);

@@ -65,7 +65,10 @@ fn every_ok_model_parses_snapshot() {
         let src = std::fs::read_to_string(&f).unwrap();
         let name = f.file_stem().unwrap().to_string_lossy().to_string();
         let file = parse_ok(&src, &name);
-        assert_eq!(file.name.name, name, "problem name should match the file name");
+        assert_eq!(
+            file.name.name, name,
+            "problem name should match the file name"
+        );
         // Snapshots for the catalog; other ok models (added with semantic
         // tests) only have to parse.
         if CATALOG.contains(&name.as_str()) {
@@ -127,7 +130,10 @@ fn operator_precedence_and_associativity() {
     assert_eq!(objective("[[1, 2], []]"), "[[1 2] []]");
     assert_eq!(objective("|a - |b||"), "(abs (- a (abs b)))");
     assert_eq!(objective("‖w‖ + |x|"), "(+ (norm w) (abs x))");
-    assert_eq!(objective("∫(f) - integral(g)"), "(- (integral f) (integral g))");
+    assert_eq!(
+        objective("∫(f) - integral(g)"),
+        "(- (integral f) (integral g))"
+    );
     assert_eq!(
         objective("sum(i in 1..N, j in 1..M, a[i, j])"),
         "(sum [i in 1..N, j in 1..M] (idx a i j))"
@@ -157,7 +163,10 @@ fn chained_relations_and_quantifiers() {
             assert_eq!(bindings.len(), 2);
             assert_eq!(body.len(), 1);
             // the For covers the written statement, the body only the relation
-            assert_eq!(&src[b.stmts[1].span.start..b.stmts[1].span.end], "y >= 0 for i in 1..N, j in 2..3");
+            assert_eq!(
+                &src[b.stmts[1].span.start..b.stmts[1].span.end],
+                "y >= 0 for i in 1..N, j in 2..3"
+            );
             assert_eq!(&src[body[0].span.start..body[0].span.end], "y >= 0");
         }
         k => panic!("{k:?}"),
@@ -173,7 +182,10 @@ fn spans_cover_exactly_the_node_text() {
     let ItemKind::Data(ds) = &f.items[0].kind else {
         panic!()
     };
-    assert_eq!(text(f.items[0].span), "data center[N][2] = [[0, 1]],   // trailing comment\n  vmax = 2");
+    assert_eq!(
+        text(f.items[0].span),
+        "data center[N][2] = [[0, 1]],   // trailing comment\n  vmax = 2"
+    );
     assert_eq!(text(ds[0].span), "center[N][2] = [[0, 1]]");
     assert_eq!(text(ds[1].span), "vmax = 2");
     let d0 = ds[0].default.as_ref().unwrap();
@@ -229,4 +241,43 @@ fn top_level_semicolons_are_optional() {
     let b = parse_ok("problem p\nstate x\ncontrol u\nminimize x\n", "b");
     assert_eq!(ast::dump(&a).lines().count(), ast::dump(&b).lines().count());
     assert_eq!(a.items.len(), 3);
+}
+
+#[test]
+fn number_list_fast_path_matches_general_rules() {
+    // The first is one `num_list` token; the comment forces the general
+    // `array` rule in the second. Same tree, same spans.
+    let fast = "problem p\ndata a = [ 1 , - 2.5,+3e2, 18446744073709551616 ]\n";
+    let slow = "problem p\ndata a = [ 1 , - 2.5,+3e2, 18446744073709551616 /**/]\n";
+    let get = |src: &str| {
+        let f = parse_ok(src, "p");
+        let ItemKind::Data(ds) = &f.items[0].kind else {
+            panic!()
+        };
+        ds[0].default.clone().unwrap()
+    };
+    let (a, b) = (get(fast), get(slow));
+    assert_eq!(ast::sx(&a), "[1 (- 2.5) (+ 300.0) 1.8446744073709552e19]");
+    assert_eq!(ast::sx(&a), ast::sx(&b));
+    let (ExprKind::Array(xa), ExprKind::Array(xb)) = (&a.kind, &b.kind) else {
+        panic!()
+    };
+    for (x, y) in xa.iter().zip(xb) {
+        assert_eq!(x.span, y.span);
+        assert_eq!(x, y);
+    }
+    assert_eq!(&fast[xa[1].span.start..xa[1].span.end], "- 2.5");
+    assert_eq!(ast::sx(&get("problem p\ndata a = []\n")), "[]");
+    // tables: `num_table` token vs the general rule
+    let t_fast = get("problem p\ndata a = [[1, -2], [ 3,4 ], []]\n");
+    let t_slow = get("problem p\ndata a = [[1, -2], [ 3,4 ], [] /**/]\n");
+    assert_eq!(ast::sx(&t_fast), "[[1 (- 2)] [3 4] []]");
+    let (ExprKind::Array(ra), ExprKind::Array(rb)) = (&t_fast.kind, &t_slow.kind) else {
+        panic!()
+    };
+    assert_eq!(ra, rb); // rows: same trees and spans (the outer span holds the comment)
+                        // overflow is still diagnosed on the fast path
+    let d = parse_str("problem p\ndata a = [1, 1e999]\n").unwrap_err();
+    assert_eq!(d[0].code, "E0007");
+    assert_eq!(d[0].span(), tgx_lang::Span::new(23, 28));
 }

@@ -68,16 +68,31 @@ fn nul_and_control_bytes() {
 }
 
 fn nested(open: &str, close: &str, n: usize) -> String {
-    format!("problem p\nminimize {}x{}\n", open.repeat(n), close.repeat(n))
+    format!(
+        "problem p\nminimize {}x{}\n",
+        open.repeat(n),
+        close.repeat(n)
+    )
 }
 
 #[test]
 fn deep_nesting_is_diagnosed() {
-    for (o, c) in [("(", ")"), ("[", "]"), ("{", "}"), ("|", "|"), ("‖", "‖"), ("(|", "|)")] {
+    for (o, c) in [
+        ("(", ")"),
+        ("[", "]"),
+        ("{", "}"),
+        ("|", "|"),
+        ("‖", "‖"),
+        ("(|", "|)"),
+    ] {
         let d = check(nested(o, c, 100_000).as_bytes());
         assert_eq!(codes(&d), ["E0003"], "{o}");
     }
-    let braces = format!("problem p\npath {}{}\n", "{".repeat(100_000), "}".repeat(100_000));
+    let braces = format!(
+        "problem p\npath {}{}\n",
+        "{".repeat(100_000),
+        "}".repeat(100_000)
+    );
     assert_eq!(codes(&check(braces.as_bytes())), ["E0003"]);
     // unbalanced too
     let open_only = format!("problem p\nminimize {}", "(".repeat(100_000));
@@ -171,7 +186,10 @@ fn unterminated_constructs() {
 pub fn big_model(n: usize) -> String {
     let mut s = String::from("problem big\ndata center[N][2] = [");
     for i in 0..n {
-        let (x, y) = ((i * 7919 % 10007) as f64 * 0.1, (i * 104729 % 10009) as f64 * 0.1);
+        let (x, y) = (
+            (i * 7919 % 10007) as f64 * 0.1,
+            (i * 104729 % 10009) as f64 * 0.1,
+        );
         s.push_str(&format!("[{x:.3}, {y:.3}], "));
     }
     s.push_str("]\ndata radius[N] = [");
@@ -208,12 +226,78 @@ fn fifty_thousand_cities() {
 // ---------------------------------------------------------------- proptest
 
 const TOKENS: &[&str] = &[
-    "problem", "p", "time", "t", "in", "[", "]", "(", ")", "{", "}", ",", ";", "tf", "free",
-    "state", "control", "static", "data", "label", "let", "dynamics", "path", "subject", "to",
-    "city", "forbid", "minimize", "maximize", "for", "on", "during", "where", "sum",
-    "integral", "∫", "union", "intersect", "minus", "\\", "x", "x1", "T", "C", "i", "N", "1",
-    "2.5", "1e400", "..", "'", "=", "<=", ">=", "<", ">", "≤", "+", "-", "*", "/", "^", "|",
-    "‖", "//", "/*", "*/", "\n", " ", "\0", "disk", "∈",
+    "problem",
+    "p",
+    "time",
+    "t",
+    "in",
+    "[",
+    "]",
+    "(",
+    ")",
+    "{",
+    "}",
+    ",",
+    ";",
+    "tf",
+    "free",
+    "state",
+    "control",
+    "static",
+    "data",
+    "label",
+    "let",
+    "dynamics",
+    "path",
+    "subject",
+    "to",
+    "city",
+    "forbid",
+    "minimize",
+    "maximize",
+    "for",
+    "on",
+    "during",
+    "where",
+    "sum",
+    "integral",
+    "∫",
+    "union",
+    "intersect",
+    "minus",
+    "\\",
+    "x",
+    "x1",
+    "T",
+    "C",
+    "i",
+    "N",
+    "1",
+    "2.5",
+    "1e400",
+    "..",
+    "'",
+    "=",
+    "<=",
+    ">=",
+    "<",
+    ">",
+    "≤",
+    "+",
+    "-",
+    "*",
+    "/",
+    "^",
+    "|",
+    "‖",
+    "//",
+    "/*",
+    "*/",
+    "\n",
+    " ",
+    "\0",
+    "disk",
+    "∈",
 ];
 
 fn token_soup() -> impl Strategy<Value = String> {

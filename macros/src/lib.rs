@@ -28,7 +28,10 @@ impl Parse for Input {
         if input.peek(syn::Ident) {
             let key: syn::Ident = input.parse()?;
             if key != "file" {
-                return Err(syn::Error::new(key.span(), "expected `file = \"model.tgx\"` or a string literal"));
+                return Err(syn::Error::new(
+                    key.span(),
+                    "expected `file = \"model.tgx\"` or a string literal",
+                ));
             }
             input.parse::<syn::Token![=]>()?;
             let lit: LitStr = input.parse()?;
@@ -38,7 +41,12 @@ impl Parse for Input {
     }
 }
 
-fn expand_source(src: &str, file_name: &str, span: Span, include: Option<&str>) -> proc_macro2::TokenStream {
+fn expand_source(
+    src: &str,
+    file_name: &str,
+    span: Span,
+    include: Option<&str>,
+) -> proc_macro2::TokenStream {
     let m = match tgx_codegen::scaffold::check_source(src) {
         Ok(m) => m,
         Err(diags) => {

@@ -17,6 +17,9 @@ use tgx_runtime::problems::{Goddard, Validation};
 use tgx_runtime::{solve, Scheme};
 
 const NODES: [usize; 5] = [100, 300, 1000, 3000, 10_000];
+/// Sizes whose single measurement takes longer than this are measured once,
+/// outside criterion.
+const CRITERION_MAX_SECONDS: f64 = 0.5;
 
 fn timed_solve(case: &tgx_runtime::problems::Case, intervals: usize, max_iter: usize) -> Duration {
     let mut opts = case.options(Scheme::Trapezoidal, intervals);
@@ -45,6 +48,13 @@ fn main() {
             return;
         }
     };
+    // Probe each size once; criterion (>= 10 samples) only where one
+    // measurement is cheap, a direct median (or a single run for the
+    // largest, slow sizes) everywhere.
+    let probes: Vec<(usize, f64)> = NODES
+        .iter()
+        .map(|&n| (n, one_iteration(&case, n).as_secs_f64()))
+        .collect();
     let mut c = Criterion::default()
         .sample_size(10)
         .warm_up_time(Duration::from_millis(500))
@@ -52,7 +62,10 @@ fn main() {
         .configure_from_args();
     {
         let mut g = c.benchmark_group("sqp_iteration_goddard_trap");
-        for &nodes in &NODES {
+        for &(nodes, probe) in &probes {
+            if probe > CRITERION_MAX_SECONDS {
+                continue;
+            }
             g.bench_with_input(BenchmarkId::from_parameter(nodes), &nodes, |b, &nodes| {
                 b.iter_custom(|iters| (0..iters).map(|_| one_iteration(&case, nodes)).sum());
             });
@@ -61,11 +74,11 @@ fn main() {
     }
     c.final_summary();
 
-    // Slope from medians of a few direct measurements.
     let mut pts = Vec::new();
-    for &nodes in &NODES {
-        let mut v: Vec<f64> = (0..5)
-            .map(|_| one_iteration(&case, nodes).as_secs_f64() * 1e6)
+    for &(nodes, probe) in &probes {
+        let reps = if probe > CRITERION_MAX_SECONDS { 1 } else { 5 };
+        let mut v: Vec<f64> = std::iter::once(probe * 1e6)
+            .chain((1..reps).map(|_| one_iteration(&case, nodes).as_secs_f64() * 1e6))
             .collect();
         v.sort_by(f64::total_cmp);
         pts.push((nodes as f64, v[v.len() / 2]));
@@ -77,7 +90,7 @@ fn main() {
     let sxx: f64 = pts.iter().map(|(x, _)| (x - mx).powi(2)).sum();
     let slope = sxy / sxx;
     let icept = my - slope * mx;
-    println!("\none SQP iteration, Goddard trapezoidal (median of 5):");
+    println!("\none SQP iteration, Goddard trapezoidal (median of 5; 1 run where slow):");
     for (x, y) in &pts {
         println!("  {:>6} nodes: {:>10.1} µs  ({:.2} µs/node)", x, y, y / x);
     }

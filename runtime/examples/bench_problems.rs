@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release -p tgx-runtime --example bench_problems -- [--json]
 //!     [--problem NAME] [--scheme trap|hs|lgrK] [--n N] [--glider-tf TF]
-//!     [--repeat R] [--verbose]
+//!     [--repeat R] [--max-iter M] [--verbose]
 //! ```
 //!
 //! Without `--problem` every validation problem is solved with the given
@@ -25,6 +25,7 @@ struct Args {
     n: Option<usize>,
     glider_tf: f64,
     repeat: usize,
+    max_iter: Option<usize>,
     verbose: bool,
 }
 
@@ -48,6 +49,7 @@ fn parse_args() -> Result<Args, String> {
         n: None,
         glider_tf: 1.0,
         repeat: 1,
+        max_iter: None,
         verbose: false,
     };
     let mut it = std::env::args().skip(1);
@@ -72,6 +74,13 @@ fn parse_args() -> Result<Args, String> {
                 a.repeat = value("--repeat")?
                     .parse()
                     .map_err(|e| format!("--repeat: {e}"))?
+            }
+            "--max-iter" => {
+                a.max_iter = Some(
+                    value("--max-iter")?
+                        .parse()
+                        .map_err(|e| format!("--max-iter: {e}"))?,
+                )
             }
             other => return Err(format!("unknown argument `{other}`")),
         }
@@ -124,6 +133,9 @@ fn main() {
         let n = args.n.unwrap_or(case.reference.mesh);
         let mut opts = case.options(args.scheme, n);
         opts.verbose = args.verbose;
+        if let Some(m) = args.max_iter {
+            opts.max_iter = m;
+        }
         let mut best: Option<(f64, serde_json::Value)> = None;
         for _ in 0..args.repeat.max(1) {
             let start = Instant::now();

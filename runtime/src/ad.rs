@@ -1072,7 +1072,8 @@ mod tests {
 
     #[test]
     fn elementary_functions_match_central_differences() {
-        let fs: Vec<(&str, fn(HyperDual) -> HyperDual, fn(f64) -> f64)> = vec![
+        type Case = (&'static str, fn(HyperDual) -> HyperDual, fn(f64) -> f64);
+        let fs: Vec<Case> = vec![
             ("sin", |x| x.sin(), f64::sin),
             ("cos", |x| x.cos(), f64::cos),
             ("exp", |x| x.exp(), f64::exp),

@@ -1,6 +1,9 @@
 //! Collocation schemes: node positions, defect rows, quadrature weights,
 //! Legendre–Gauss–Radau points, and interpolation of a solution.
 
+// Index loops over several parallel arrays read best in numerical code.
+#![allow(clippy::needless_range_loop)]
+
 use crate::{PhaseSolution, Scheme};
 
 /// One group of `nx` defect rows: `Σ a·x_node − h Σ b·f(v_node) = 0`

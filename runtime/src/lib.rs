@@ -55,12 +55,12 @@
 //! a non-finite value (the error names the function, phase, node and variable).
 
 pub mod ad;
+pub mod kernel_ad;
 pub mod model;
 pub mod problems;
+pub mod strategy;
 pub mod tgraph;
 pub mod verify;
-pub mod kernel_ad;
-pub mod strategy;
 
 mod colloc;
 mod nlp;

@@ -7,6 +7,9 @@
 //! each split into connected components and made positive semidefinite on its
 //! own; a sum of PSD blocks is PSD.
 
+// Index loops over several parallel arrays read best in numerical code.
+#![allow(clippy::needless_range_loop)]
+
 use clarabel::algebra::CscMatrix;
 use nalgebra::{DMatrix, SymmetricEigen};
 

@@ -9,6 +9,9 @@
 //! every general constraint row, penalised by `ρ` in the objective, so it is
 //! always feasible.
 
+// Index loops over several parallel arrays read best in numerical code.
+#![allow(clippy::needless_range_loop)]
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -103,6 +106,8 @@ pub(crate) struct Qp {
     pub mu: Vec<f64>,
     /// Sum of the elastic slacks (0 for the plain QP).
     pub slack_sum: f64,
+    /// Total clarabel solve time in seconds.
+    pub time: f64,
 }
 
 pub(crate) struct QpData<'a> {
@@ -130,8 +135,14 @@ fn settings() -> DefaultSettings<f64> {
         .build()
         .unwrap_or_default();
     s.presolve_enable = false;
+    if std::env::var("TGX_QP_NOREFINE").is_ok() {
+        s.iterative_refinement_enable = false;
+    }
+    if std::env::var("TGX_QP_NOEQUIL").is_ok() {
+        s.equilibrate_enable = false;
+    }
     s.verbose = false;
-    s.direct_solve_method = "qdldl".into();
+    s.direct_solve_method = std::env::var("TGX_QP_LDL").unwrap_or_else(|_| "qdldl".into());
     s
 }
 
@@ -267,6 +278,7 @@ impl Qp {
             lam: vec![0.0; m],
             mu: vec![0.0; n],
             slack_sum: 0.0,
+            time: 0.0,
         };
         qp.fill_b(d);
         Ok(qp)
@@ -303,6 +315,14 @@ impl Qp {
         for v in b[r..].iter_mut() {
             *v = 0.0;
         }
+    }
+
+    /// `(nnz of the KKT matrix, nnz of its factor)`.
+    pub fn kkt_nnz(&self) -> (usize, usize) {
+        (
+            self.solver.info.linsolver.nnzA,
+            self.solver.info.linsolver.nnzL,
+        )
     }
 
     /// Solve with new data. With `only_b`, the matrices and `q` are kept
@@ -359,6 +379,7 @@ impl Qp {
             self.mu[j] = l;
         }
         let _ = self.nslack;
+        self.time += sol.solve_time;
         Ok(QpOut {
             status: sol.status,
             iters: sol.iterations as usize,

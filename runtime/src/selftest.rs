@@ -48,7 +48,11 @@ impl Model for MinTime {
     }
     fn continuous(&self, _: usize, v: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
         out[0] = v[1];
-        out[1] = if self.nan && v[3] > 0.5 { f64::NAN } else { v[2] };
+        out[1] = if self.nan && v[3] > 0.5 {
+            f64::NAN
+        } else {
+            v[2]
+        };
         Ok(())
     }
     fn continuous_jac_pattern(&self, _: usize) -> Pattern {
@@ -127,7 +131,11 @@ impl Model for Lq {
         }
     }
     fn phase_bounds(&self, _: usize) -> PhaseBounds {
-        let tf = if self.terminal { (0.2, 5.0) } else { (1.0, 1.0) };
+        let tf = if self.terminal {
+            (0.2, 5.0)
+        } else {
+            (1.0, 1.0)
+        };
         PhaseBounds {
             t0: (0.0, 0.0),
             tf,
@@ -247,7 +255,11 @@ fn min_time_double_integrator_reaches_tf_2() {
             sol.status,
             sol.iterations
         );
-        assert!((sol.objective - 2.0).abs() < 1e-2, "{scheme:?}: tf = {}", sol.objective);
+        assert!(
+            (sol.objective - 2.0).abs() < 1e-2,
+            "{scheme:?}: tf = {}",
+            sol.objective
+        );
         let ph = &sol.phases[0];
         let last = ph.x.len() - 1;
         assert!((ph.x[last][0] - 1.0).abs() < 1e-7);
@@ -273,7 +285,11 @@ fn lq_matches_riccati_value() {
         // x(t) = cosh(1 - t)/cosh(1) for the free end.
         let (x, _) = sol.phases[0].interpolate(0.5);
         let xe = (0.5f64).cosh() / 1.0f64.cosh();
-        assert!((x[0] - xe).abs() < 50.0 * tol, "{scheme:?}: x(0.5) = {}", x[0]);
+        assert!(
+            (x[0] - xe).abs() < 50.0 * tol,
+            "{scheme:?}: x(0.5) = {}",
+            x[0]
+        );
     }
 }
 
@@ -283,10 +299,22 @@ fn lq_with_terminal_constraint_and_free_time() {
     // stationary where 1/(2 sinh²T) = 0.1, i.e. sinh T = sqrt(5).
     let t_opt = 5.0f64.sqrt().asinh();
     let j_opt = 0.5 / t_opt.tanh() + 0.1 * t_opt;
-    let sol = solve(&Lq { terminal: true }, &opts(Scheme::Radau { degree: 4 }, 8)).expect("solve");
+    let sol = solve(
+        &Lq { terminal: true },
+        &opts(Scheme::Radau { degree: 4 }, 8),
+    )
+    .expect("solve");
     assert_eq!(sol.status, Status::Optimal);
-    assert!((sol.objective - j_opt).abs() < 1e-7, "J = {} vs {j_opt}", sol.objective);
-    assert!((sol.phases[0].tf - t_opt).abs() < 1e-5, "T = {}", sol.phases[0].tf);
+    assert!(
+        (sol.objective - j_opt).abs() < 1e-7,
+        "J = {} vs {j_opt}",
+        sol.objective
+    );
+    assert!(
+        (sol.phases[0].tf - t_opt).abs() < 1e-5,
+        "T = {}",
+        sol.phases[0].tf
+    );
     assert_eq!(sol.endpoint_multipliers.len(), 1);
 }
 

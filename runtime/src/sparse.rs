@@ -1,6 +1,9 @@
 //! Triplet lists turned once into CSC patterns with a slot map, so values are
 //! later scattered (`nz[slot[k]] += v_k`) without searching or allocating.
 
+// Index loops over several parallel arrays read best in numerical code.
+#![allow(clippy::needless_range_loop)]
+
 use clarabel::algebra::CscMatrix;
 
 /// A CSC pattern built from triplets; `slot[k]` is the position of triplet

@@ -3,6 +3,9 @@
 //! linearisation is inconsistent, a feasibility-restoration mode, and honest
 //! termination.
 
+// Index loops over several parallel arrays read best in numerical code.
+#![allow(clippy::needless_range_loop)]
+
 use std::time::Instant;
 
 use clarabel::solver::SolverStatus;
@@ -45,6 +48,9 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Best iterate so far: score, point, multipliers.
+type Best = (f64, Vec<f64>, Vec<f64>, Vec<f64>);
+
 struct Work {
     gl: Vec<f64>,
 }
@@ -80,9 +86,9 @@ fn residuals(
         }
         let c = nlp.c[i];
         if l > 0.0 {
-            compl = compl.max(l * (bd.chi[i] - c).max(0.0).min(1e20));
+            compl = compl.max(l * (bd.chi[i] - c).clamp(0.0, 1e20));
         } else if l < 0.0 {
-            compl = compl.max(-l * (c - bd.clo[i]).max(0.0).min(1e20));
+            compl = compl.max(-l * (c - bd.clo[i]).clamp(0.0, 1e20));
         }
     }
     for (j, &m) in mu.iter().enumerate() {
@@ -90,9 +96,9 @@ fn residuals(
             continue;
         }
         if m > 0.0 {
-            compl = compl.max(m * (bd.vhi[j] - z[j]).max(0.0).min(1e20));
+            compl = compl.max(m * (bd.vhi[j] - z[j]).clamp(0.0, 1e20));
         } else if m < 0.0 {
-            compl = compl.max(-m * (z[j] - bd.vlo[j]).max(0.0).min(1e20));
+            compl = compl.max(-m * (z[j] - bd.vlo[j]).clamp(0.0, 1e20));
         }
     }
     Residuals {
@@ -175,6 +181,14 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         };
         Qp::new(&rows, &data, false).map_err(SolveError::Invalid)?
     };
+    if opts.verbose {
+        let (ka, kl) = qp.kkt_nnz();
+        eprintln!(
+            "NLP: {n} variables, {m} constraints, Jacobian nnz {}, Hessian nnz {}; KKT nnz {ka}, factor nnz {kl}",
+            nlp.jac.nzval.len(),
+            nlp.hess.nzval.len()
+        );
+    }
     let mut eqp: Option<Qp> = None;
     let mut work = Work { gl: vec![0.0; n] };
     let mut dx = vec![0.0; n];
@@ -194,12 +208,12 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut restoration = false;
     let mut resto_start_viol = 0.0;
     let mut resto_steps = 0usize;
-    let mut best: Option<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = None;
+    let mut best: Option<Best> = None;
     let status;
     loop {
         let res = residuals(&nlp, &z, &lam, &mu, &bd, &mut work);
         if opts.verbose {
-            if iter % 10 == 0 {
+            if iter.is_multiple_of(10) {
                 eprintln!(
                     "iter    objective    inf_pr   inf_du   compl   lg(rg) alpha    qp   time[s]"
                 );
@@ -544,12 +558,13 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     }
     if opts.verbose {
         eprintln!(
-            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s",
+            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s ({:.3} s in clarabel)",
             status,
             nlp.f_raw,
             iter,
             qp_total,
-            start.elapsed().as_secs_f64()
+            start.elapsed().as_secs_f64(),
+            qp.time + eqp.as_ref().map_or(0.0, |e| e.time)
         );
     }
     Ok(build_solution(

@@ -170,8 +170,9 @@ pub struct Var {
 
 /// The endpoint function over
 /// `e = [t0, x(t0) (nx), tf, x(tf) (nx), F (functionals), Q (integrals), p (np)]`,
-/// returning `[J; b]`: `J` minimised (a maximising model negates it), `b`
-/// held between `lo` and `hi`.
+/// returning `[J; b]` (`1 + nb` outputs): `J` minimised (a maximising model
+/// negates it), `b` held between `lo` and `hi`. `lo`, `hi` and `names` have
+/// one entry per constraint row `b` (`nb`), none for `J`.
 #[derive(Clone)]
 pub struct Endpoint {
     pub f: Bound,
@@ -649,6 +650,13 @@ pub mod spec {
     pub enum Src {
         /// A data entry; indices evaluate to zero-based positions.
         Data { data: usize, index: Vec<Index> },
+        /// Like `Data`, with the index along `wrap_dim` taken modulo that
+        /// extent (the next vertex of a closed polygon).
+        DataWrapped {
+            data: usize,
+            index: Vec<Index>,
+            wrap_dim: usize,
+        },
         /// The current value of a loop.
         Loop(usize),
         /// The value of a size.
@@ -859,15 +867,34 @@ pub mod spec {
             match s {
                 Src::Loop(l) => Ok(lv[*l] as f64),
                 Src::Size(k) => Ok(self.sizes[*k] as f64),
-                Src::Data { data, index } => {
-                    let (shape, vals) = self.values[*data];
-                    let name = self.names[*data];
+                Src::Data { data, index } => self.entry(*data, index, None, lv),
+                Src::DataWrapped {
+                    data,
+                    index,
+                    wrap_dim,
+                } => self.entry(*data, index, Some(*wrap_dim), lv),
+            }
+        }
+        fn entry(
+            &self,
+            data: usize,
+            index: &[Index],
+            wrap: Option<usize>,
+            lv: &[i64],
+        ) -> Result<f64, DataError> {
+            {
+                {
+                    let (shape, vals) = self.values[data];
+                    let name = self.names[data];
                     if index.len() != shape.len() {
                         return Err(derr(name, "wrong number of indices"));
                     }
                     let mut flat = 0usize;
-                    for (t, &n) in index.iter().zip(shape) {
-                        let i = self.index(t, lv);
+                    for (d, (t, &n)) in index.iter().zip(shape).enumerate() {
+                        let mut i = self.index(t, lv);
+                        if wrap == Some(d) && n > 0 {
+                            i = i.rem_euclid(n as i64);
+                        }
                         if i < 0 || i as usize >= n {
                             return Err(derr(
                                 name,
@@ -911,8 +938,13 @@ pub mod spec {
         }
     }
 
-
-    fn instances(env: &Env, specs: &[LoopSpec], loops: &[usize], lv: &mut [i64], out: &mut Vec<Vec<i64>>) {
+    fn instances(
+        env: &Env,
+        specs: &[LoopSpec],
+        loops: &[usize],
+        lv: &mut [i64],
+        out: &mut Vec<Vec<i64>>,
+    ) {
         match loops.split_first() {
             None => out.push(lv.to_vec()),
             Some((&l, rest)) => {
@@ -965,7 +997,11 @@ pub mod spec {
                     ));
                 }
                 for (k, e) in d.shape.iter().enumerate() {
-                    let n = if empty_ok && k > 0 { continue } else { shape[k] };
+                    let n = if empty_ok && k > 0 {
+                        continue;
+                    } else {
+                        shape[k]
+                    };
                     match e {
                         Extent::Fixed(m) if *m != n => {
                             return Err(derr(
@@ -1022,9 +1058,21 @@ pub mod spec {
                     },
                 })
             };
-            let states = self.states.iter().map(|v| var(v, &lv)).collect::<Result<Vec<_>, _>>()?;
-            let controls = self.controls.iter().map(|v| var(v, &lv)).collect::<Result<Vec<_>, _>>()?;
-            let statics = self.statics.iter().map(|v| var(v, &lv)).collect::<Result<Vec<_>, _>>()?;
+            let states = self
+                .states
+                .iter()
+                .map(|v| var(v, &lv))
+                .collect::<Result<Vec<_>, _>>()?;
+            let controls = self
+                .controls
+                .iter()
+                .map(|v| var(v, &lv))
+                .collect::<Result<Vec<_>, _>>()?;
+            let statics = self
+                .statics
+                .iter()
+                .map(|v| var(v, &lv))
+                .collect::<Result<Vec<_>, _>>()?;
             let time = |t: &TimeSpec, what: &str| -> Result<(f64, f64), DataError> {
                 match t {
                     TimeSpec::Fixed(k) => {
@@ -1076,10 +1124,9 @@ pub mod spec {
                 for v in inst {
                     let index = s.index.map_or(0, |l| v[l]);
                     let window = match &s.window {
-                        Some((a, b)) => Some((
-                            env.value(a, &v, &s.name)?,
-                            env.value(b, &v, &s.name)?,
-                        )),
+                        Some((a, b)) => {
+                            Some((env.value(a, &v, &s.name)?, env.value(b, &v, &s.name)?))
+                        }
                         None => None,
                     };
                     let geometry = match &s.geometry {
@@ -1143,7 +1190,10 @@ pub mod spec {
                     let Some(&member) = member_pos[f.set].get(&m) else {
                         return Err(derr(
                             "",
-                            format!("{}[{}[{m}]]: {} has no member {m}", f.letter, set.name, set.name),
+                            format!(
+                                "{}[{}[{m}]]: {} has no member {m}",
+                                f.letter, set.name, set.name
+                            ),
                         ));
                     };
                     let kind = match &f.kind {
@@ -1215,16 +1265,28 @@ pub mod spec {
                     for i in &p.inputs {
                         inputs.push(match *i {
                             EndIn::T0 => 0,
-                            EndIn::State { final_: false, index } => 1 + index,
+                            EndIn::State {
+                                final_: false,
+                                index,
+                            } => 1 + index,
                             EndIn::Tf => 1 + nx,
-                            EndIn::State { final_: true, index } => 2 + nx + index,
+                            EndIn::State {
+                                final_: true,
+                                index,
+                            } => 2 + nx + index,
                             EndIn::Functional(k) => {
                                 let key: Vec<i64> =
                                     self.functionals[k].loops.iter().map(|&l| v[l]).collect();
                                 match fun_pos.get(&(k, key)) {
                                     Some(&pos) => 2 + 2 * nx + pos,
                                     None => {
-                                        return Err(derr("", format!("{}: functional instance out of range", grp.name)))
+                                        return Err(derr(
+                                            "",
+                                            format!(
+                                                "{}: functional instance out of range",
+                                                grp.name
+                                            ),
+                                        ))
                                     }
                                 }
                             }
@@ -1234,7 +1296,10 @@ pub mod spec {
                                 match int_pos.get(&(k, key)) {
                                     Some(&pos) => 2 + 2 * nx + nfun + pos,
                                     None => {
-                                        return Err(derr("", format!("{}: integral instance out of range", grp.name)))
+                                        return Err(derr(
+                                            "",
+                                            format!("{}: integral instance out of range", grp.name),
+                                        ))
                                     }
                                 }
                             }
@@ -1250,6 +1315,13 @@ pub mod spec {
             }
             let nrows = names.len();
             let comp = Composite::new(ne, nrows, pieces).map_err(|m| derr("", m))?;
+            // `Endpoint::lo/hi/names` describe the constraint rows `b` only;
+            // row 0 of the kernel is the objective `J`.
+            if !names.is_empty() {
+                lo.remove(0);
+                hi.remove(0);
+                names.remove(0);
+            }
             Ok(Problem {
                 name: self.name.clone(),
                 states,

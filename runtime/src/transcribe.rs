@@ -1,6 +1,9 @@
 //! Variable and constraint layout of the transcribed NLP, bounds, and the
 //! initial guess.
 
+// Index loops over several parallel arrays read best in numerical code.
+#![allow(clippy::needless_range_loop)]
+
 use crate::colloc::{self, Grid};
 use crate::model::{Model, PhaseBounds, PhaseDims};
 use crate::{Guess, Mesh, Scaling, SolveError, SolveOptions};

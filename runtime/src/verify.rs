@@ -346,6 +346,7 @@ fn quad(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, cells: usize) -> f64 {
     0.5 * h * s
 }
 
+#[allow(clippy::needless_range_loop)] // parallel arrays indexed together
 /// Verifies `traj` (with statics `p` already inside its points) against the
 /// exact definitions of `problem`.
 pub fn verify(
@@ -902,7 +903,7 @@ mod tests {
         assert_eq!(iv.len(), 1, "{iv:?}");
         assert!((iv[0].0 - 0.52).abs() < 1e-9 && (iv[0].1 - 0.58).abs() < 1e-9);
         // Starting inside, leaving and re-entering.
-        let phi = |t: f64| (2.0 * std::f64::consts::PI * t).cos() * -1.0 + 0.5;
+        let phi = |t: f64| 0.5 - (2.0 * std::f64::consts::PI * t).cos();
         let iv = inside_intervals(phi, &g, 1.0);
         // inside where cos(2πt) >= 0.5: [0, 1/6] and [5/6, 1].
         assert_eq!(iv.len(), 2, "{iv:?}");

@@ -11,7 +11,9 @@ pub fn corpus() -> Vec<(String, String)> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut out = Vec::new();
     for dir in ["examples", "tests/models/ok", "codegen/tests/models"] {
-        let Ok(rd) = std::fs::read_dir(root.join(dir)) else { continue };
+        let Ok(rd) = std::fs::read_dir(root.join(dir)) else {
+            continue;
+        };
         let mut files: Vec<PathBuf> = rd
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|e| e == "tgx"))
@@ -19,7 +21,13 @@ pub fn corpus() -> Vec<(String, String)> {
         files.sort();
         for f in files {
             if let Ok(src) = std::fs::read_to_string(&f) {
-                out.push((format!("{dir}/{}", f.file_name().unwrap_or_default().to_string_lossy()), src));
+                out.push((
+                    format!(
+                        "{dir}/{}",
+                        f.file_name().unwrap_or_default().to_string_lossy()
+                    ),
+                    src,
+                ));
             }
         }
     }
@@ -70,7 +78,11 @@ pub fn random_data(m: &ir::Model, n: usize, rng: &mut Rng) -> Data {
 
 /// Every kernel instance of a problem, with a label for messages.
 pub fn instances(p: &Problem) -> Vec<(String, tgx_runtime::tgraph::Kernel, Vec<f64>)> {
-    let mut out = vec![("dynamics".to_string(), p.dynamics.kernel.clone(), p.dynamics.params.clone())];
+    let mut out = vec![(
+        "dynamics".to_string(),
+        p.dynamics.kernel.clone(),
+        p.dynamics.params.clone(),
+    )];
     for (k, g) in p.path.iter().enumerate() {
         out.push((format!("path#{k}"), g.g.kernel.clone(), g.g.params.clone()));
     }
@@ -79,18 +91,30 @@ pub fn instances(p: &Problem) -> Vec<(String, tgx_runtime::tgraph::Kernel, Vec<f
     }
     for s in &p.sets {
         for mb in &s.members {
-            out.push((format!("phi {}[{}]", s.name, mb.index), s.phi.clone(), mb.params.clone()));
+            out.push((
+                format!("phi {}[{}]", s.name, mb.index),
+                s.phi.clone(),
+                mb.params.clone(),
+            ));
         }
     }
     for f in &p.functionals {
         if let tgx_runtime::tgraph::FunctionalKind::Return(b) = &f.kind {
-            out.push((format!("rate {}", f.name), b.kernel.clone(), b.params.clone()));
+            out.push((
+                format!("rate {}", f.name),
+                b.kernel.clone(),
+                b.params.clone(),
+            ));
         }
     }
     for (n, b) in &p.integrals {
         out.push((n.clone(), b.kernel.clone(), b.params.clone()));
     }
-    out.push(("endpoint".into(), p.endpoint.f.kernel.clone(), p.endpoint.f.params.clone()));
+    out.push((
+        "endpoint".into(),
+        p.endpoint.f.kernel.clone(),
+        p.endpoint.f.params.clone(),
+    ));
     out
 }
 
@@ -100,7 +124,13 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 
 /// Checks the Jacobian and Hessian of `f` against central differences at
 /// `x`; returns false (nothing checked) when `x` is outside the domain.
-pub fn check_derivatives(name: &str, f: &dyn PointFn, params: &[f64], x: &[f64], rng: &mut Rng) -> bool {
+pub fn check_derivatives(
+    name: &str,
+    f: &dyn PointFn,
+    params: &[f64],
+    x: &[f64],
+    rng: &mut Rng,
+) -> bool {
     let (n, m) = (f.nin(), f.nout());
     let mut y = vec![0.0; m];
     if f.eval(x, params, &mut y).is_err() {
@@ -144,7 +174,10 @@ pub fn check_derivatives(name: &str, f: &dyn PointFn, params: &[f64], x: &[f64],
     }
     let mut hd = vec![0.0; n * n];
     for (k, (&r, &c)) in hp.rows.iter().zip(&hp.cols).enumerate() {
-        assert!(r >= c, "{name}: Hessian entry ({r}, {c}) above the diagonal");
+        assert!(
+            r >= c,
+            "{name}: Hessian entry ({r}, {c}) above the diagonal"
+        );
         hd[r * n + c] = hv[k];
     }
     let grad = |x: &[f64]| -> Option<Vec<f64>> {
@@ -161,7 +194,9 @@ pub fn check_derivatives(name: &str, f: &dyn PointFn, params: &[f64], x: &[f64],
         let mut xm = x.to_vec();
         xp[j] += h;
         xm[j] -= h;
-        let (Some(gp), Some(gm)) = (grad(&xp), grad(&xm)) else { return false };
+        let (Some(gp), Some(gm)) = (grad(&xp), grad(&xm)) else {
+            return false;
+        };
         for i in j..n {
             let fd = (gp[i] - gm[i]) / (2.0 * h);
             assert!(

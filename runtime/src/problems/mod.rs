@@ -60,6 +60,9 @@ impl Reference {
     }
 }
 
+/// `(phase, τ) -> (x, u)`.
+pub type TrajectoryFn = Arc<dyn Fn(usize, f64) -> (Vec<f64>, Vec<f64>) + Send + Sync>;
+
 /// A recommended initial guess: phase times, statics, and trajectories as a
 /// function of the normalised phase time `τ ∈ [0, 1]`.
 #[derive(Clone)]
@@ -68,7 +71,7 @@ pub struct InitialGuess {
     pub times: Vec<(f64, f64)>,
     pub statics: Vec<f64>,
     /// `(phase, τ) -> (x, u)`.
-    pub trajectory: Arc<dyn Fn(usize, f64) -> (Vec<f64>, Vec<f64>) + Send + Sync>,
+    pub trajectory: TrajectoryFn,
 }
 
 impl std::fmt::Debug for InitialGuess {

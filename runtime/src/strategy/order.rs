@@ -339,6 +339,7 @@ impl Surrogate {
             }
         }
         // Symmetrise (grid paths may differ slightly by direction).
+        #[allow(clippy::needless_range_loop)]
         for a in 0..n {
             for b in 0..a {
                 let m = cost[a][b].min(cost[b][a]);
