@@ -9,7 +9,8 @@ fn main() {
     let root = manifest.join("..").join("..");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap_or_default());
     let mut files = Vec::new();
-    for dir in ["examples", "tests/models/ok", "codegen/tests/models"] {
+    // tests/models/ok holds copies of the catalog in examples/: generate once.
+    for dir in ["examples", "codegen/tests/models"] {
         println!("cargo:rerun-if-changed={}", root.join(dir).display());
         if let Ok(rd) = std::fs::read_dir(root.join(dir)) {
             let mut fs: Vec<PathBuf> = rd
