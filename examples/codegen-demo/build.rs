@@ -22,7 +22,7 @@ fn main() {
         }
     }
     let mut all = String::new();
-    let mut registry = String::from("/// (model file, spec constructor) of every generated model.\npub const GENERATED: &[(&str, fn() -> ::tgx_runtime::tgraph::spec::Spec)] = &[\n");
+    let mut registry = String::from("/// A generated model's spec constructor.\npub type SpecFn = fn() -> ::tgx_runtime::tgraph::spec::Spec;\n/// (model file, spec constructor) of every generated model.\npub const GENERATED: &[(&str, SpecFn)] = &[\n");
     let mut skipped = String::from("/// Models the emitter does not support yet, with the reason.\npub const SKIPPED: &[(&str, &str)] = &[\n");
     for (k, (dir, f)) in files.iter().enumerate() {
         let rel = format!(

@@ -218,7 +218,9 @@ fn eval_speed_generated_vs_tape() {
     assert_eq!(pg.functionals.len(), n);
     let time = |p: &Problem| -> std::time::Duration {
         let ks = kernels(p);
-        let mut bufs: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> = ks
+        // (input, Jacobian, Hessian, multipliers) per kernel.
+        type Bufs = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+        let mut bufs: Vec<Bufs> = ks
             .iter()
             .map(|(_, k, _)| {
                 (
