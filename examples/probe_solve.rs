@@ -1,25 +1,31 @@
-//! Scratch: solve a catalog model with the direct strategy (lead's probe).
+//! Development probe until `tgxc solve` exists (issue 5): solve a catalog
+//! model with the seeded direct strategy through the tape backend and print
+//! the stages and the exact verification.
+//!
+//! `cargo run --release --example probe_solve -- MODEL.tgx DATA.json [STEP] [verbose]`
 use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions};
 use tgx_runtime::tgraph::Data;
 
-fn main() {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let src = std::fs::read_to_string(&args[1]).unwrap();
-    let m = match tgx_codegen::scaffold::check_source(&src) {
-        Ok(m) => m,
-        Err(d) => panic!("{d:?}"),
+    if args.len() < 3 {
+        return Err("usage: probe_solve MODEL.tgx DATA.json [STEP] [verbose]".into());
+    }
+    let src = std::fs::read_to_string(&args[1])?;
+    let m = tgx_codegen::scaffold::check_source(&src)
+        .map_err(|d| format!("{}: {} diagnostics; run `tgxc check`", args[1], d.len()))?;
+    let spec = tgx_codegen::tape::spec(&m)?;
+    let data = Data::from_json_str(&std::fs::read_to_string(&args[2])?)?;
+    let p = spec.instantiate(&data)?;
+    let step: f64 = match args.get(3) {
+        Some(s) => s.parse()?,
+        None => 0.1,
     };
-    let spec = tgx_codegen::tape::spec(&m).unwrap();
-    let data = Data::from_json_str(&std::fs::read_to_string(&args[2]).unwrap()).unwrap();
-    let p = spec.instantiate(&data).unwrap();
-    let hints = tgx_runtime::strategy::guess::infer_hints(&p).unwrap();
-    eprintln!("hints {hints:?}");
-    let step: f64 = args.get(3).map_or(0.1, |s| s.parse().unwrap());
     let mut opts = DirectOptions::default();
     opts.solve.verbose = args.get(4).is_some();
     opts.solve.scheme = tgx_runtime::Scheme::Trapezoidal;
     let t = std::time::Instant::now();
-    let (out, order) = solve_direct_seeded(&p, &opts, step, 0.7).unwrap();
+    let (out, order) = solve_direct_seeded(&p, &opts, step, 0.7)?;
     eprintln!("order {order:?}");
     for s in &out.stages {
         eprintln!("{s:?}");
@@ -33,4 +39,5 @@ fn main() {
     for c in out.report.failures() {
         eprintln!("FAIL {c:?}");
     }
+    Ok(())
 }
