@@ -64,8 +64,65 @@ struct SmoothRow {
     window: Option<(f64, f64)>,
     phi_jac_cols: Vec<usize>,
     rate_jac_cols: Vec<usize>,
+    /// Hessian patterns of `φ` and of the rate (empty without a rate),
+    /// queried once here rather than at every evaluation.
+    phi_hess: Pattern,
+    rate_hess: Pattern,
     /// Dense column → index into Jacobian values for this row.
     jac_at: Vec<Option<usize>>,
+}
+
+/// A forbidden member's row `φ(v; params) >= margin`, with its scatter
+/// map into the Jacobian values and its cached Hessian pattern.
+struct ForbidRow {
+    row: usize,
+    phi: Bound,
+    jac_map: Vec<usize>,
+    hess: Pattern,
+}
+
+/// Work arrays of one evaluation, sized at construction so the solver's
+/// per-node calls do not allocate: kernel values, dense gradients (`nv`)
+/// and dense Hessians (`nv × nv`).
+struct Scratch {
+    vals: Vec<f64>,
+    gphi: Vec<f64>,
+    ga: Vec<f64>,
+    gs: Vec<f64>,
+    grad: Vec<f64>,
+    hs: Vec<f64>,
+    ha: Vec<f64>,
+    h: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(nv: usize, nvals: usize) -> Scratch {
+        Scratch {
+            vals: vec![0.0; nvals],
+            gphi: vec![0.0; nv],
+            ga: vec![0.0; nv],
+            gs: vec![0.0; nv],
+            grad: vec![0.0; nv],
+            hs: vec![0.0; nv * nv],
+            ha: vec![0.0; nv * nv],
+            h: vec![0.0; nv * nv],
+        }
+    }
+}
+
+/// Evaluates a kernel's Jacobian (or λ-weighted Hessian) into `buf`
+/// (grown once to the largest pattern, never shrunk) and returns the filled
+/// prefix.
+fn fill(
+    buf: &mut Vec<f64>,
+    n: usize,
+    f: impl FnOnce(&mut [f64]) -> Result<(), EvalError>,
+) -> Result<&[f64], EvalError> {
+    if buf.len() < n {
+        buf.resize(n, 0.0);
+    }
+    f(&mut buf[..n])?;
+    Ok(&buf[..n])
 }
 
 /// The single-phase model of the direct strategy.
@@ -84,8 +141,7 @@ pub struct DirectModel<'a> {
     npath: usize,
     nint_own: usize,
     blocks: Vec<Block>,
-    forbid: Vec<(usize, Bound)>,
-    forbid_jac: Vec<Vec<usize>>,
+    forbid: Vec<ForbidRow>,
     smooth: Vec<SmoothRow>,
     jac: Pattern,
     hess: Pattern,
@@ -98,7 +154,7 @@ pub struct DirectModel<'a> {
     perm: Vec<usize>,
     end_jac: Pattern,
     end_hess: Pattern,
-    scratch: RefCell<Vec<f64>>,
+    scratch: RefCell<Scratch>,
     rows: Vec<Row>,
 }
 
@@ -187,7 +243,6 @@ impl<'a> DirectModel<'a> {
         }
         // Forbidden members.
         let mut forbid = Vec::new();
-        let mut forbid_jac = Vec::new();
         for fam in problem.sets.iter().filter(|f| f.role == SetRole::Forbidden) {
             let jp = fam.phi.jac_pattern();
             let hp = fam.phi.hess_pattern();
@@ -209,14 +264,15 @@ impl<'a> DirectModel<'a> {
                 for (&r, &c) in hp.rows.iter().zip(&hp.cols) {
                     hidx(&mut hess, r, c);
                 }
-                forbid.push((
+                forbid.push(ForbidRow {
                     row,
-                    Bound {
+                    phi: Bound {
                         kernel: fam.phi.clone(),
                         params: m.params.clone(),
                     },
-                ));
-                forbid_jac.push(map);
+                    jac_map: map,
+                    hess: hp.clone(),
+                });
                 path_lo.push(0.0);
                 path_hi.push(f64::INFINITY);
                 path_names.push(format!("outside {}[{}]", fam.name, m.index));
@@ -270,8 +326,11 @@ impl<'a> DirectModel<'a> {
                     }
                 }
             }
-            for k in [Some(&phi), rate.as_ref()].into_iter().flatten() {
-                let hp = k.kernel.hess_pattern();
+            let phi_hess = fam.phi.hess_pattern();
+            let rate_hess = rate
+                .as_ref()
+                .map_or_else(|| Pattern::new(nv, nv), |r| r.kernel.hess_pattern());
+            for hp in [&phi_hess, &rate_hess] {
                 for (&r, &c) in hp.rows.iter().zip(&hp.cols) {
                     hidx(&mut hess, r, c);
                 }
@@ -283,6 +342,8 @@ impl<'a> DirectModel<'a> {
                 window: m.window,
                 phi_jac_cols,
                 rate_jac_cols,
+                phi_hess,
+                rate_hess,
                 jac_at,
             });
         }
@@ -315,7 +376,20 @@ impl<'a> DirectModel<'a> {
             end_hess.push(r, c);
         }
 
-        let scratch_len = 4 * nv * nv + 64;
+        // Largest value array any kernel of a row writes.
+        let nvals = blocks
+            .iter()
+            .map(|b| b.jac_map.len().max(b.hess_map.len()))
+            .chain(forbid.iter().map(|f| f.jac_map.len().max(f.hess.nnz())))
+            .chain(smooth.iter().map(|s| {
+                s.phi_jac_cols
+                    .len()
+                    .max(s.rate_jac_cols.len())
+                    .max(s.phi_hess.nnz())
+                    .max(s.rate_hess.nnz())
+            }))
+            .max()
+            .unwrap_or(0);
         Ok(DirectModel {
             problem,
             eps,
@@ -327,7 +401,6 @@ impl<'a> DirectModel<'a> {
             nint_own,
             blocks,
             forbid,
-            forbid_jac,
             smooth,
             jac,
             hess,
@@ -338,7 +411,7 @@ impl<'a> DirectModel<'a> {
             perm,
             end_jac,
             end_hess,
-            scratch: RefCell::new(vec![0.0; scratch_len]),
+            scratch: RefCell::new(Scratch::new(nv, nvals)),
             rows,
         })
     }
@@ -358,95 +431,109 @@ impl<'a> DirectModel<'a> {
         }
     }
 
-    /// Value, dense gradient and (λ-weighted, dense, full) Hessian of a
-    /// smoothed row at `v`. `grad` and `hess` are `nv` and `nv × nv`.
+    /// Value of a smoothed row at `v`; with `want >= 1` also its dense
+    /// gradient in `w.grad`, with `want >= 2` its dense full Hessian in
+    /// `w.h` (both `nv` resp. `nv × nv`, row-major).
     fn smooth_row(
         &self,
         s: &SmoothRow,
         v: &[f64],
         want: u8,
-        grad: &mut [f64],
-        hess: &mut [f64],
+        w: &mut Scratch,
     ) -> Result<f64, EvalError> {
         let nv = self.nv;
+        let t = nv - 1;
         let mut o = [0.0];
         s.phi.kernel.eval(v, &s.phi.params, &mut o)?;
         let (sg, d1, d2) = sigmoid3(-o[0] / self.eps);
-        let (mut a, mut ga, mut ha) = (1.0, vec![0.0; nv], vec![0.0; nv * nv]);
-        let (w, dw, ddw) = self.window(s.window, v[nv - 1]);
+        let (win, dwin, ddwin) = self.window(s.window, v[t]);
+        let mut a = 1.0;
         if let Some(r) = &s.rate {
             r.kernel.eval(v, &r.params, &mut o)?;
             a = o[0];
         }
+        let value = a * sg * win;
         if want == 0 {
-            return Ok(a * sg * w);
+            return Ok(value);
         }
-        // ∇φ (dense).
-        let mut gphi = vec![0.0; nv];
-        let mut vals = vec![0.0; s.phi_jac_cols.len()];
-        s.phi.kernel.jac(v, &s.phi.params, &mut vals)?;
-        for (&c, &x) in s.phi_jac_cols.iter().zip(&vals) {
+        let Scratch {
+            vals,
+            gphi,
+            ga,
+            gs,
+            grad,
+            hs,
+            ha,
+            h,
+        } = w;
+        // ∇φ and ∇a (dense).
+        gphi.fill(0.0);
+        ga.fill(0.0);
+        let jv = fill(vals, s.phi_jac_cols.len(), |b| {
+            s.phi.kernel.jac(v, &s.phi.params, b)
+        })?;
+        for (&c, &x) in s.phi_jac_cols.iter().zip(jv) {
             gphi[c] += x;
         }
         if let Some(r) = &s.rate {
-            let mut vals = vec![0.0; s.rate_jac_cols.len()];
-            r.kernel.jac(v, &r.params, &mut vals)?;
-            for (&c, &x) in s.rate_jac_cols.iter().zip(&vals) {
+            let jv = fill(vals, s.rate_jac_cols.len(), |b| {
+                r.kernel.jac(v, &r.params, b)
+            })?;
+            for (&c, &x) in s.rate_jac_cols.iter().zip(jv) {
                 ga[c] += x;
             }
         }
-        // s = σ(-φ/ε): ∇s = -σ'/ε ∇φ, ∇²s = σ''/ε² ∇φ∇φᵀ - σ'/ε ∇²φ.
+        // σ = σ(-φ/ε): ∇σ = -σ'/ε ∇φ, ∇²σ = σ''/ε² ∇φ∇φᵀ - σ'/ε ∇²φ.
+        // The window factor depends on t only: ∇w = w' e_t, ∇²w = w'' e_t e_tᵀ.
         let ie = 1.0 / self.eps;
-        let gs: Vec<f64> = gphi.iter().map(|g| -d1 * ie * g).collect();
-        let mut gw = vec![0.0; nv];
-        gw[nv - 1] = dw;
         for c in 0..nv {
-            grad[c] = w * (sg * ga[c] + a * gs[c]) + a * sg * gw[c];
+            gs[c] = -d1 * ie * gphi[c];
+            grad[c] = win * (sg * ga[c] + a * gs[c]);
         }
+        grad[t] += a * sg * dwin;
         if want == 1 {
-            return Ok(a * sg * w);
+            return Ok(value);
         }
-        let mut hs = vec![0.0; nv * nv];
         for r in 0..nv {
             for c in 0..nv {
                 hs[r * nv + c] = d2 * ie * ie * gphi[r] * gphi[c];
             }
         }
-        let hp = s.phi.kernel.hess_pattern();
-        let mut hvals = vec![0.0; hp.nnz()];
-        s.phi.kernel.hess(v, &s.phi.params, &[1.0], &mut hvals)?;
-        for ((&r, &c), &x) in hp.rows.iter().zip(&hp.cols).zip(&hvals) {
+        let hv = fill(vals, s.phi_hess.nnz(), |b| {
+            s.phi.kernel.hess(v, &s.phi.params, &[1.0], b)
+        })?;
+        for ((&r, &c), &x) in s.phi_hess.rows.iter().zip(&s.phi_hess.cols).zip(hv) {
             hs[r * nv + c] -= d1 * ie * x;
             if r != c {
                 hs[c * nv + r] -= d1 * ie * x;
             }
         }
+        ha.fill(0.0);
         if let Some(rk) = &s.rate {
-            let hp = rk.kernel.hess_pattern();
-            let mut vals = vec![0.0; hp.nnz()];
-            rk.kernel.hess(v, &rk.params, &[1.0], &mut vals)?;
-            for ((&r, &c), &x) in hp.rows.iter().zip(&hp.cols).zip(&vals) {
+            let hv = fill(vals, s.rate_hess.nnz(), |b| {
+                rk.kernel.hess(v, &rk.params, &[1.0], b)
+            })?;
+            for ((&r, &c), &x) in s.rate_hess.rows.iter().zip(&s.rate_hess.cols).zip(hv) {
                 ha[r * nv + c] += x;
                 if r != c {
                     ha[c * nv + r] += x;
                 }
             }
         }
-        let mut hw = vec![0.0; nv * nv];
-        hw[nv * nv - 1] = ddw;
-        // Product of three factors a · s · w.
+        // Product rule for a · σ · w.
         for r in 0..nv {
             for c in 0..nv {
                 let i = r * nv + c;
-                hess[i] = w * sg * ha[i]
-                    + a * w * hs[i]
-                    + a * sg * hw[i]
-                    + w * (ga[r] * gs[c] + gs[r] * ga[c])
-                    + sg * (ga[r] * gw[c] + gw[r] * ga[c])
-                    + a * (gs[r] * gw[c] + gw[r] * gs[c]);
+                h[i] = win * (sg * ha[i] + a * hs[i] + ga[r] * gs[c] + gs[r] * ga[c]);
             }
         }
-        Ok(a * sg * w)
+        for k in 0..nv {
+            let cross = dwin * (sg * ga[k] + a * gs[k]);
+            h[k * nv + t] += cross;
+            h[t * nv + k] += cross;
+        }
+        h[t * nv + t] += a * sg * ddwin;
+        Ok(value)
     }
 
     fn problem_endpoint_input(&self, e: &[f64]) -> Vec<f64> {
@@ -550,13 +637,14 @@ impl Model for DirectModel<'_> {
                 .kernel
                 .eval(v, &b.bound.params, &mut out[b.first_row..b.first_row + n])?;
         }
-        for (row, k) in &self.forbid {
-            k.kernel.eval(v, &k.params, &mut out[*row..*row + 1])?;
+        for f in &self.forbid {
+            f.phi
+                .kernel
+                .eval(v, &f.phi.params, &mut out[f.row..f.row + 1])?;
         }
-        let mut g = [];
-        let mut h = [];
+        let w = &mut *self.scratch.borrow_mut();
         for s in &self.smooth {
-            out[s.row] = self.smooth_row(s, v, 0, &mut g, &mut h)?;
+            out[s.row] = self.smooth_row(s, v, 0, w)?;
         }
         Ok(())
     }
@@ -564,35 +652,28 @@ impl Model for DirectModel<'_> {
         self.jac.clone()
     }
     fn continuous_jac(&self, _phase: usize, v: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
-        let mut scratch = self.scratch.borrow_mut();
+        let w = &mut *self.scratch.borrow_mut();
         for b in &self.blocks {
-            let n = b.jac_map.len();
-            if scratch.len() < n {
-                scratch.resize(n, 0.0);
-            }
-            b.bound.kernel.jac(v, &b.bound.params, &mut scratch[..n])?;
-            for (k, &i) in b.jac_map.iter().enumerate() {
-                vals[i] = scratch[k];
+            let jv = fill(&mut w.vals, b.jac_map.len(), |buf| {
+                b.bound.kernel.jac(v, &b.bound.params, buf)
+            })?;
+            for (&i, &x) in b.jac_map.iter().zip(jv) {
+                vals[i] = x;
             }
         }
-        for ((_, k), map) in self.forbid.iter().zip(&self.forbid_jac) {
-            let n = map.len();
-            if scratch.len() < n {
-                scratch.resize(n, 0.0);
-            }
-            k.kernel.jac(v, &k.params, &mut scratch[..n])?;
-            for (j, &i) in map.iter().enumerate() {
-                vals[i] = scratch[j];
+        for f in &self.forbid {
+            let jv = fill(&mut w.vals, f.jac_map.len(), |buf| {
+                f.phi.kernel.jac(v, &f.phi.params, buf)
+            })?;
+            for (&i, &x) in f.jac_map.iter().zip(jv) {
+                vals[i] = x;
             }
         }
-        let mut grad = vec![0.0; self.nv];
-        let mut h = [];
         for s in &self.smooth {
-            grad.iter_mut().for_each(|g| *g = 0.0);
-            self.smooth_row(s, v, 1, &mut grad, &mut h)?;
+            self.smooth_row(s, v, 1, w)?;
             for (c, at) in s.jac_at.iter().enumerate() {
                 if let Some(i) = at {
-                    vals[*i] = grad[c];
+                    vals[*i] = w.grad[c];
                 }
             }
         }
@@ -610,45 +691,44 @@ impl Model for DirectModel<'_> {
     ) -> Result<(), EvalError> {
         vals.iter_mut().for_each(|x| *x = 0.0);
         let nv = self.nv;
-        let mut tmp = Vec::new();
+        let w = &mut *self.scratch.borrow_mut();
         for b in &self.blocks {
             let n = b.bound.kernel.nout();
             let lam = &lambda[b.first_row..b.first_row + n];
             if lam.iter().all(|&l| l == 0.0) {
                 continue;
             }
-            tmp.resize(b.hess_map.len(), 0.0);
-            b.bound.kernel.hess(v, &b.bound.params, lam, &mut tmp)?;
-            for (k, &i) in b.hess_map.iter().enumerate() {
-                vals[i] += tmp[k];
+            let hv = fill(&mut w.vals, b.hess_map.len(), |buf| {
+                b.bound.kernel.hess(v, &b.bound.params, lam, buf)
+            })?;
+            for (&i, &x) in b.hess_map.iter().zip(hv) {
+                vals[i] += x;
             }
         }
-        for (row, k) in &self.forbid {
-            let lam = lambda[*row];
+        for f in &self.forbid {
+            let lam = lambda[f.row];
             if lam == 0.0 {
                 continue;
             }
-            let hp = k.kernel.hess_pattern();
-            tmp.resize(hp.nnz(), 0.0);
-            k.kernel.hess(v, &k.params, &[lam], &mut tmp)?;
-            for ((&r, &c), &x) in hp.rows.iter().zip(&hp.cols).zip(&tmp) {
+            let hv = fill(&mut w.vals, f.hess.nnz(), |buf| {
+                f.phi.kernel.hess(v, &f.phi.params, &[lam], buf)
+            })?;
+            for ((&r, &c), &x) in f.hess.rows.iter().zip(&f.hess.cols).zip(hv) {
                 if let Some(i) = self.hess_at[r * nv + c] {
                     vals[i] += x;
                 }
             }
         }
-        let mut grad = vec![0.0; nv];
-        let mut h = vec![0.0; nv * nv];
         for s in &self.smooth {
             let lam = lambda[s.row];
             if lam == 0.0 {
                 continue;
             }
-            self.smooth_row(s, v, 2, &mut grad, &mut h)?;
+            self.smooth_row(s, v, 2, w)?;
             for r in 0..nv {
                 for c in 0..=r {
                     if let Some(i) = self.hess_at[r * nv + c] {
-                        vals[i] += lam * h[r * nv + c];
+                        vals[i] += lam * w.h[r * nv + c];
                     }
                 }
             }

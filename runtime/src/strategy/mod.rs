@@ -332,10 +332,38 @@ mod tests {
         }
     }
 
+    /// A return rate `r = x1·x2 + t`.
+    struct Rate;
+    impl AdFn for Rate {
+        fn nin(&self) -> usize {
+            5
+        }
+        fn nparam(&self) -> usize {
+            0
+        }
+        fn nout(&self) -> usize {
+            1
+        }
+        fn eval<S: Scalar>(&self, v: &[S], _: &[f64], o: &mut [S]) {
+            o[0] = v[0] * v[1] + v[4];
+        }
+    }
+
     #[test]
     fn direct_model_derivatives_match_finite_differences() {
-        let p = one_city();
-        let m = DirectModel::new(&p, 0.1).unwrap();
+        // Plain time-on-task, and a windowed return functional (exercises
+        // the rate and window factors of the product rule).
+        let mut windowed = one_city();
+        windowed.sets[0].members[0].window = Some((0.5, 2.0));
+        windowed.functionals[0].kind = FunctionalKind::Return(b(Rate, vec![]));
+        for p in [one_city(), windowed] {
+            check_direct_derivatives(&p);
+        }
+    }
+
+    fn check_direct_derivatives(p: &Problem) {
+        let mut m = DirectModel::new(p, 0.1).unwrap();
+        m.window_eps = 0.3;
         let v = [1.7, 0.2, 0.3, -0.4, 1.1];
         let nc = 3;
         let jp = crate::Model::continuous_jac_pattern(&m, 0);
