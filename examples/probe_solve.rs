@@ -3,6 +3,7 @@
 //! the stages and the exact verification.
 //!
 //! `cargo run --release --example probe_solve -- MODEL.tgx DATA.json [STEP] [verbose]`
+use tgx_runtime::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions};
 use tgx_runtime::tgraph::Data;
 
@@ -25,14 +26,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     opts.solve.verbose = args.get(4).is_some();
     opts.solve.scheme = tgx_runtime::Scheme::Trapezoidal;
     let t = std::time::Instant::now();
-    let (out, order) = solve_direct_seeded(&p, &opts, step, 0.7)?;
+    let (out, order) = if std::env::var("TGX_STRATEGY").as_deref() == Ok("sequenced") {
+        let mut so = SequencedOptions {
+            step,
+            ..SequencedOptions::default()
+        };
+        so.solve.verbose = opts.solve.verbose;
+        if std::env::var("TGX_SCHEME").as_deref() == Ok("trap") {
+            so.solve.scheme = tgx_runtime::Scheme::Trapezoidal;
+        }
+        let r = solve_sequenced(&p, &so)?;
+        (r.outcome, r.order)
+    } else {
+        solve_direct_seeded(&p, &opts, step, 0.7)?
+    };
     eprintln!("order {order:?}");
     for s in &out.stages {
         eprintln!("{s:?}");
     }
     eprintln!(
         "tf = {} verified = {} wall = {:?}",
-        out.solution.phases[0].tf,
+        out.solution.phases.last().map_or(f64::NAN, |p| p.tf),
         out.report.verified,
         t.elapsed()
     );

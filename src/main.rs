@@ -2,12 +2,18 @@
 //!
 //! `tgxc check FILE [--data FILE] [--message-format human|json]` checks a
 //! model (exit 0 when fine, 1 with errors); `tgxc ast FILE` and `tgxc ir
-//! FILE` print the syntax tree and the lowered IR for debugging.
+//! FILE` print the syntax tree and the lowered IR for debugging; `tgxc solve
+//! FILE --data DATA --out DIR` solves and verifies a model for a data set and
+//! writes `solution.json`, `trajectory.csv` and `route.svg` (exit 0 only when
+//! verified, 3 when finished without a verified solution, 1 for model or data
+//! errors); `tgxc build FILE -o DIR` writes a crate of generated Rust.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write;
 use std::process::ExitCode;
 use tgx_lang::driver;
+
+mod solve;
 
 #[derive(Parser)]
 #[command(
@@ -24,6 +30,13 @@ struct Cli {
 enum MessageFormat {
     Human,
     Json,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FormatKind {
+    Cetsp,
+    Op,
+    Ktsp,
 }
 
 #[derive(Subcommand)]
@@ -46,6 +59,48 @@ enum Command {
         file: String,
         #[arg(long)]
         data: Option<String>,
+    },
+    /// Solve a model for a data set, verify the answer exactly and write
+    /// DIR/solution.json, DIR/trajectory.csv and DIR/route.svg.
+    Solve {
+        /// The model file (.tgx).
+        file: String,
+        /// The JSON data file.
+        #[arg(long)]
+        data: String,
+        /// The directory for the solution files (created if missing).
+        #[arg(long, default_value = "solution")]
+        out: String,
+        #[arg(long, value_enum, default_value = "auto")]
+        strategy: solve::Strategy,
+        /// Mesh step in time units (about one collocation interval per step).
+        #[arg(long)]
+        step: Option<f64>,
+        /// Collocation scheme (default: hermite-simpson for sequenced,
+        /// trapezoidal for direct).
+        #[arg(long, value_enum)]
+        scheme: Option<solve::SchemeArg>,
+        /// Wall-clock limit in seconds.
+        #[arg(long)]
+        time_limit: Option<f64>,
+        /// Print the SQP iteration log.
+        #[arg(long)]
+        log: bool,
+        /// Print nothing but errors.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Convert a public benchmark instance (CETSP, orienteering, kinematic
+    /// TSP) into the data JSON of its example model.
+    Convert {
+        /// The instance file.
+        file: String,
+        /// The format; guessed from the path when omitted.
+        #[arg(long, value_enum)]
+        kind: Option<FormatKind>,
+        /// Write the data here instead of standard output.
+        #[arg(short, long)]
+        out: Option<String>,
     },
     /// Write a Cargo crate of generated Rust for the model (tgx-codegen).
     Build {
@@ -70,6 +125,28 @@ fn main() -> ExitCode {
         } => check(&file, data.as_deref(), message_format),
         Command::Ast { file } => ast(&file),
         Command::Ir { file, data } => ir(&file, data.as_deref()),
+        Command::Solve {
+            file,
+            data,
+            out,
+            strategy,
+            step,
+            scheme,
+            time_limit,
+            log,
+            quiet,
+        } => solve::run(&solve::Args {
+            file: &file,
+            data: &data,
+            out: &out,
+            strategy,
+            step,
+            scheme,
+            time_limit,
+            log,
+            quiet,
+        }),
+        Command::Convert { file, kind, out } => convert(&file, kind, out.as_deref()),
         Command::Build { file, out, force } => {
             let mut args = vec![file, "-o".to_string(), out];
             if force {
@@ -178,4 +255,53 @@ fn ir(file: &str, data: Option<&str>) -> ExitCode {
         }
         None => ExitCode::from(1),
     }
+}
+
+fn convert(file: &str, kind: Option<FormatKind>, out: Option<&str>) -> ExitCode {
+    use tgx_formats::Kind;
+    let path = std::path::Path::new(file);
+    let kind = match kind {
+        Some(FormatKind::Cetsp) => Kind::Cetsp,
+        Some(FormatKind::Op) => Kind::Op,
+        Some(FormatKind::Ktsp) => Kind::Ktsp,
+        None => match Kind::of_path(path) {
+            Some(k) => k,
+            None => {
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "error: cannot tell the format of `{file}` from its path\n  = help: pass --kind cetsp|op|ktsp"
+                );
+                return ExitCode::from(1);
+            }
+        },
+    };
+    let inst = match tgx_formats::read(kind, path) {
+        Ok(i) => i,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    for n in &inst.notes {
+        let _ = writeln!(std::io::stderr(), "note: {n}");
+    }
+    let text = inst.data_json();
+    match out {
+        Some(o) => {
+            if let Err(e) = std::fs::write(o, &text) {
+                let _ = writeln!(std::io::stderr(), "error: cannot write `{o}`: {e}");
+                return ExitCode::from(1);
+            }
+            let _ = writeln!(
+                std::io::stderr(),
+                "{}: {} instance, size {}, model {}",
+                inst.name,
+                kind.name(),
+                inst.size,
+                kind.model_path()
+            );
+        }
+        None => print!("{text}"),
+    }
+    ExitCode::SUCCESS
 }

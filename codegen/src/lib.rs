@@ -21,10 +21,14 @@ pub mod emit;
 pub mod names;
 pub mod plan;
 pub mod scaffold;
+pub mod support;
 pub mod tape;
 
 pub use plan::Options;
-pub use scaffold::{build_crate, cli_build, compile, compile_to, load_model};
+pub use scaffold::{
+    build_crate, build_crate_with, cli_build, compile, compile_to, load_model, CrateOptions,
+    RuntimeDep,
+};
 
 /// What can go wrong in code generation.
 #[derive(Debug, thiserror::Error)]

@@ -73,6 +73,10 @@ pub struct Plan {
     pub graph: Graph,
     pub kernels: Vec<KDef>,
     pub spec: spec::Spec,
+    /// Set families whose function is a max over a data-sized loop: applied
+    /// after `spec.instantiate` by [`crate::support::apply_max_over`]
+    /// (FIXME(runtime): belongs in `Spec`, see that module).
+    pub max_over: Vec<crate::support::MaxOverSet>,
 }
 
 /// A kernel maker: given the plan graph and a kernel definition, the runtime
@@ -89,12 +93,14 @@ pub fn build(m: &ir::Model, opts: Options, factory: &mut Factory<'_>) -> Result<
         opts,
         algebraic: matches!(m.label.connexion, ir::Connexion::Implicit(_)),
         factory,
+        max_over: Vec::new(),
     };
     let spec = b.run()?;
     Ok(Plan {
         graph: b.g,
         kernels: b.kernels,
         spec,
+        max_over: b.max_over,
     })
 }
 
@@ -106,6 +112,7 @@ struct Builder<'a, 'f> {
     opts: Options,
     algebraic: bool,
     factory: &'a mut Factory<'f>,
+    max_over: Vec<crate::support::MaxOverSet>,
 }
 
 /// Rebuilds `roots` with leaves replaced where `leaf` says so.
@@ -518,22 +525,52 @@ impl Builder<'_, '_> {
                 ir::Role::Forbid => SetRole::Forbidden,
                 ir::Role::Region => continue,
             };
-            if s.phi_max_over.is_some() {
-                // FIXME(codegen): needs a run-time max over the vertex loop
-                // (one edge kernel per vertex) in the runtime's SetFamily.
-                return Err(Error::Unsupported(format!(
-                    "`{}`: a polygon with a data-sized vertex table",
-                    s.name
-                )));
-            }
             let base = format!("phi_{}", crate::names::ident_fragment(&s.name));
-            let phi = self.point_kernel(
+            let mut phi = self.point_kernel(
                 &base,
                 &[&ir::Kernel {
                     expr: s.phi,
                     params: s.params.clone(),
                 }],
             )?;
+            if let Some(over) = s.phi_max_over {
+                // `phi` is one edge's signed distance; the set function is
+                // the max over the vertex loop, completed after
+                // instantiation (see `crate::support`).
+                let vertex = match &s.shape {
+                    ir::SetShape::PolygonTable {
+                        data,
+                        prefix,
+                        vertex,
+                    } => {
+                        let at = |c: i64| {
+                            let mut index: Vec<spec::Index> =
+                                prefix.iter().map(index_term).collect();
+                            index.push(spec::Index {
+                                var: Some(*vertex),
+                                size: None,
+                                offset: -1,
+                            });
+                            index.push(spec::Index {
+                                var: None,
+                                size: None,
+                                offset: c,
+                            });
+                            let want = Src::Data { data: *data, index };
+                            phi.params.iter().position(|p| *p == want)
+                        };
+                        at(0).zip(at(1)).map(|(x, y)| [x, y])
+                    }
+                    _ => None,
+                };
+                self.max_over.push(crate::support::MaxOverSet {
+                    set: sets.len(),
+                    over,
+                    edge: phi.clone(),
+                    vertex,
+                });
+                phi.params = Vec::new();
+            }
             let window = match s.window {
                 Some((a, b)) => Some((
                     self.kernel("window_lo", vec![a], 0, &s.params)?,
@@ -541,7 +578,11 @@ impl Builder<'_, '_> {
                 )),
                 None => None,
             };
-            let geometry = self.geometry(&s.shape, &s.params)?;
+            let geometry = if s.phi_max_over.is_some() {
+                None
+            } else {
+                self.geometry(&s.shape, &s.params)?
+            };
             let coords = self.coords(&s.coords);
             set_map[sid] = Some(sets.len());
             sets.push(spec::SetSpec {
@@ -577,9 +618,19 @@ impl Builder<'_, '_> {
                     threshold: None,
                     ..
                 } => ("W", spec::FunKind::Walk),
+                // `S(score, R(rate), threshold)`: the functional is the
+                // return `R`; the endpoint reads `score · [R >= threshold]`.
+                ir::FunctionalKind::Score {
+                    rate: Some(rate),
+                    threshold: Some(_),
+                    ..
+                } => (
+                    "R",
+                    spec::FunKind::Return(self.point_kernel("rate", &[rate])?),
+                ),
                 ir::FunctionalKind::Score { .. } => {
                     return Err(Error::Unsupported(
-                        "a neighborhood score `S` with a rate and a threshold".into(),
+                        "a neighborhood score `S` with a rate but no threshold".into(),
                     ))
                 }
             };
@@ -874,19 +925,22 @@ impl Builder<'_, '_> {
                 EndVar::Functional(f) => {
                     let x = self.input(&mut inputs, EndIn::Functional(*f));
                     match &m.functionals[*f].kind {
-                        ir::FunctionalKind::Score { score, .. } => {
-                            let map: Vec<u32> = score
-                                .params
-                                .iter()
-                                .map(|p| intern_param(&mut params, p))
-                                .collect();
-                            let s = substitute(&mut self.g, &[score.expr], |g, n| {
-                                Ok(match n {
-                                    Node::Param(j) => map.get(j as usize).map(|&q| g.param(q)),
-                                    _ => None,
-                                })
-                            })?[0];
-                            self.g.mul(s, x)
+                        ir::FunctionalKind::Score {
+                            score, threshold, ..
+                        } => {
+                            let s = self.param_only(score, &mut params)?;
+                            match threshold {
+                                // `score · [R >= threshold]`, exactly (the
+                                // step's derivative is zero: FIXME(runtime),
+                                // strategies cannot smooth it, see `step`).
+                                Some(th) => {
+                                    let th = self.param_only(th, &mut params)?;
+                                    let d = self.g.sub(x, th);
+                                    let h = step(&mut self.g, d)?;
+                                    self.g.mul(s, h)
+                                }
+                                None => self.g.mul(s, x),
+                            }
                         }
                         _ => x,
                     }
@@ -1038,10 +1092,42 @@ impl Builder<'_, '_> {
         Ok(())
     }
 
+    /// A param-only IR kernel with its params renumbered into `params`.
+    fn param_only(&mut self, k: &ir::Kernel, params: &mut Vec<ParamRef>) -> Result<ExprId, Error> {
+        let map: Vec<u32> = k.params.iter().map(|p| intern_param(params, p)).collect();
+        Ok(substitute(&mut self.g, &[k.expr], |g, n| {
+            Ok(match n {
+                Node::Param(j) => map.get(j as usize).map(|&q| g.param(q)),
+                _ => None,
+            })
+        })?[0])
+    }
+
     fn input(&mut self, inputs: &mut Vec<EndIn>, i: EndIn) -> ExprId {
         let s = input_slot(inputs, i);
         self.g.var(SUM_BASE * 2 + s)
     }
+}
+
+/// `[d >= 0]` ∈ {0, 1} from `sign` (whose derivative is zero):
+/// `(sign(sign(d) + 1/2) + 1) / 2`.
+///
+/// The runtime has no functional kind for a thresholded return, so the
+/// threshold of `S(score, R, threshold)` is this exact step in the endpoint:
+/// right for evaluation and exact verification, but a local solver sees no
+/// gradient through it.
+fn step(g: &mut Graph, d: ExprId) -> Result<ExprId, Error> {
+    let s = g
+        .apply(Op::Sign, &[d])
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    let half = g.constant(0.5);
+    let t = g.add(s, half);
+    let s2 = g
+        .apply(Op::Sign, &[t])
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    let one = g.constant(1.0);
+    let u = g.add(s2, one);
+    Ok(g.mul(u, half))
 }
 
 fn input_slot(inputs: &mut Vec<EndIn>, i: EndIn) -> u32 {

@@ -63,11 +63,102 @@ pub fn compile(model_path: impl AsRef<Path>) -> Result<PathBuf, Error> {
     compile_to(model_path, PathBuf::from(out_dir))
 }
 
-/// Where the generated crate finds `tgx-runtime`: this workspace's copy.
-fn runtime_path() -> PathBuf {
+/// How the crate written by [`build_crate_with`] depends on `tgx-runtime`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RuntimeDep {
+    /// A path dependency on a tgx workspace's `runtime/` when one is found
+    /// (an ancestor of the output directory holding `runtime/Cargo.toml`
+    /// of `tgx-runtime`, else the workspace this `tgx-codegen` was built
+    /// in, if it still exists), written relative to the output directory;
+    /// otherwise [`RuntimeDep::Version`] of this `tgx-codegen`'s version.
+    Auto,
+    /// A path dependency on this `runtime/` directory, written relative to
+    /// the output directory.
+    Path(PathBuf),
+    /// A registry dependency, e.g. `"0.1"`.
+    Version(String),
+}
+
+/// Options of [`build_crate_with`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CrateOptions {
+    /// Write into a non-empty directory.
+    pub overwrite: bool,
+    pub runtime: RuntimeDep,
+}
+
+impl Default for CrateOptions {
+    fn default() -> Self {
+        CrateOptions {
+            overwrite: false,
+            runtime: RuntimeDep::Auto,
+        }
+    }
+}
+
+/// The runtime directory of the workspace this crate was built in.
+fn build_workspace_runtime() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join("runtime")
+}
+
+fn is_runtime_dir(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("Cargo.toml"))
+        .map(|t| t.lines().any(|l| l.trim() == "name = \"tgx-runtime\""))
+        .unwrap_or(false)
+}
+
+/// `to` relative to the directory `from` (both absolute and canonical).
+fn relative_path(from: &Path, to: &Path) -> PathBuf {
+    let (f, t): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut out = PathBuf::new();
+    for _ in common..f.len() {
+        out.push("..");
+    }
+    for c in &t[common..] {
+        out.push(c.as_os_str());
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
+}
+
+/// The `tgx-runtime = …` dependency line and, for a path dependency, the
+/// runtime's workspace root (whose `Cargo.lock` pins its dependencies).
+fn runtime_dependency(dir: &Path, dep: &RuntimeDep) -> (String, Option<PathBuf>) {
+    let version = || {
+        format!(
+            "tgx-runtime = {}",
+            toml_str(concat!(
+                env!("CARGO_PKG_VERSION_MAJOR"),
+                ".",
+                env!("CARGO_PKG_VERSION_MINOR")
+            ))
+        )
+    };
+    let path = match dep {
+        RuntimeDep::Version(v) => return (format!("tgx-runtime = {}", toml_str(v)), None),
+        RuntimeDep::Path(p) => Some(p.clone()),
+        RuntimeDep::Auto => dir
+            .ancestors()
+            .map(|a| a.join("runtime"))
+            .find(|r| is_runtime_dir(r))
+            .or_else(|| Some(build_workspace_runtime()).filter(|r| is_runtime_dir(r))),
+    };
+    let Some(path) = path.and_then(|p| p.canonicalize().ok()) else {
+        return (version(), None);
+    };
+    let rel = relative_path(dir, &path);
+    // TOML strings take `/` on every platform.
+    let rel = rel.to_string_lossy().replace('\\', "/");
+    let root = path.parent().map(Path::to_path_buf);
+    (
+        format!("tgx-runtime = {{ path = {} }}", toml_str(&rel)),
+        root,
+    )
 }
 
 fn toml_str(s: &str) -> String {
@@ -84,15 +175,47 @@ fn toml_str(s: &str) -> String {
     o
 }
 
-/// Writes a self-contained Cargo crate for the model into `out_dir`: a
-/// library (`src/lib.rs`: the generated module, re-exported) and a binary
-/// (`src/main.rs`: reads a JSON data file, builds the problem and prints its
-/// summary). Refuses a non-empty `out_dir` unless `overwrite`; writes
-/// nothing outside `out_dir`.
+/// [`build_crate_with`] with `tgx-runtime` found as [`RuntimeDep::Auto`].
 pub fn build_crate(
     model_path: impl AsRef<Path>,
     out_dir: impl AsRef<Path>,
     overwrite: bool,
+) -> Result<(), Error> {
+    build_crate_with(
+        model_path,
+        out_dir,
+        &CrateOptions {
+            overwrite,
+            runtime: RuntimeDep::Auto,
+        },
+    )
+}
+
+/// Writes a self-contained Cargo crate for the model into `out_dir`:
+///
+/// * `Cargo.toml`: the crate (its own `[workspace]`), depending on
+///   `tgx-runtime` as `opts.runtime` says (a path relative to `out_dir`, or
+///   a version) (the only dependency);
+/// * `Cargo.lock`: for a path dependency, a copy of the runtime's
+///   workspace lockfile when there is one (Cargo drops the entries the
+///   crate does not need on the first build; the pinned versions make
+///   `cargo build --offline` work where the workspace builds);
+/// * `src/lib.rs`: the generated module, re-exported;
+/// * `src/main.rs`: `DATA.json [-o DIR] [--step H]` — reads the data,
+///   solves with `tgx_runtime::strategy::solve_direct_seeded`, prints the
+///   status and the exact objective and writes `solution.json`,
+///   `trajectory.csv` and `route.svg` into `DIR` (default `solution`) with
+///   `tgx_runtime::output::write_all`. Exit code 0 when verified, 3 when
+///   the solve finished unverified, 1 for a data or file error, 4 when the
+///   solve stopped with an error, 2 for a usage error;
+/// * `model.tgx`: a copy of the model.
+///
+/// Refuses a non-empty `out_dir` unless `opts.overwrite`; writes nothing
+/// outside `out_dir`.
+pub fn build_crate_with(
+    model_path: impl AsRef<Path>,
+    out_dir: impl AsRef<Path>,
+    opts: &CrateOptions,
 ) -> Result<(), Error> {
     let model_path = model_path.as_ref();
     let dir = out_dir.as_ref();
@@ -104,25 +227,43 @@ pub fn build_crate(
     };
     if dir.exists() {
         let non_empty = std::fs::read_dir(dir).map_err(io(dir))?.next().is_some();
-        if non_empty && !overwrite {
+        if non_empty && !opts.overwrite {
             return Err(Error::NotEmpty(dir.display().to_string()));
         }
     }
     std::fs::create_dir_all(dir.join("src")).map_err(io(dir))?;
+    let abs = dir.canonicalize().map_err(io(dir))?;
     let module = emit::module_name(&m);
     let crate_name = format!("tgx-model-{}", module.replace('_', "-").trim_matches('-'));
-    let runtime = runtime_path();
-    let runtime = runtime.canonicalize().unwrap_or(runtime);
+    let (runtime, root) = runtime_dependency(&abs, &opts.runtime);
     write(
         &dir.join("Cargo.toml"),
         &format!(
-            "[package]\nname = {}\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\n\
-             [dependencies]\ntgx-runtime = {{ path = {} }}\n\n\
+            "# Written by `tgxc build` from model `{model}`.\n\
+             [package]\nname = {name}\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\n\
+             [dependencies]\n\
+             # A path relative to this directory (`tgxc build --runtime-path DIR`)\n\
+             # or a registry version (`tgxc build --runtime-version 0.1`).\n\
+             {runtime}\n\n\
+             # The solver is slow unoptimised: optimise dependencies in debug builds.\n\
+             [profile.dev.package.\"*\"]\nopt-level = 2\n\n\
              # A crate of its own, even when written inside another workspace.\n[workspace]\n",
-            toml_str(&crate_name),
-            toml_str(&runtime.display().to_string())
+            model = m.name.replace('\n', " "),
+            name = toml_str(&crate_name),
         ),
     )?;
+    let lock = dir.join("Cargo.lock");
+    match root.map(|r| r.join("Cargo.lock")).filter(|l| l.is_file()) {
+        Some(l) => {
+            std::fs::copy(&l, &lock).map_err(io(&lock))?;
+        }
+        None => {
+            // A stale lockfile from an overwritten crate would pin old versions.
+            if lock.exists() {
+                std::fs::remove_file(&lock).map_err(io(&lock))?;
+            }
+        }
+    }
     write(
         &dir.join("src").join("lib.rs"),
         &format!("{src}\npub use {module}::*;\n"),
@@ -138,75 +279,173 @@ pub fn build_crate(
     Ok(())
 }
 
-fn main_source(lib: &str, model: &str) -> String {
+/// The `src/main.rs` of a crate written by [`build_crate_with`], calling
+/// `{lib}::problem_from_json` and `{lib}::MAXIMIZE` (`lib` a path to the
+/// generated module or a crate re-exporting it).
+pub fn main_source(lib: &str, model: &str) -> String {
     format!(
-        r#"//! Reads a data file and builds the `{model}` problem.
-//! Usage: cargo run --release -- DATA.json
+        r#"//! Solves the `{model}` problem for a data file.
+//!
+//! Usage: `cargo run --release -- DATA.json [-o DIR] [--step H]`
+//!
+//! Reads the data, solves with tgx-runtime's seeded direct strategy (a mesh
+//! of about one interval per `H` time units, default 0.1), verifies the
+//! result exactly, prints the status and the objective and writes
+//! `solution.json`, `trajectory.csv` and `route.svg` into `DIR` (default
+//! `solution`). Exit code: 0 verified, 3 solved but not verified, 1 data or
+//! file error, 4 the solve stopped with an error, 2 usage error.
 
-fn main() {{
-    let Some(path) = std::env::args().nth(1) else {{
-        eprintln!("usage: {{}} DATA.json", env!("CARGO_PKG_NAME"));
-        std::process::exit(2);
+use std::process::ExitCode;
+
+use tgx_runtime::output::{{status_str, write_all, RunInfo}};
+use tgx_runtime::strategy::{{solve_direct_seeded, DirectOptions}};
+
+const USAGE: &str = "usage: DATA.json [-o DIR] [--step H]";
+
+fn main() -> ExitCode {{
+    let mut data = None;
+    let mut out = String::from("solution");
+    let mut step = 0.1;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {{
+        match a.as_str() {{
+            "-o" | "--out" => match args.next() {{
+                Some(d) => out = d,
+                None => return usage(),
+            }},
+            "--step" => match args.next().and_then(|s| s.parse::<f64>().ok()) {{
+                Some(h) if h > 0.0 && h.is_finite() => step = h,
+                _ => return usage(),
+            }},
+            _ if a.starts_with('-') => return usage(),
+            _ if data.is_none() => data = Some(a),
+            _ => return usage(),
+        }}
+    }}
+    let Some(path) = data else {{
+        return usage();
     }};
     let text = match std::fs::read_to_string(&path) {{
         Ok(t) => t,
         Err(e) => {{
             eprintln!("error: {{path}}: {{e}}");
-            std::process::exit(1);
+            return ExitCode::from(1);
         }}
     }};
     let problem = match {lib}::problem_from_json(&text) {{
         Ok(p) => p,
         Err(e) => {{
             eprintln!("error: {{path}}: {{e}}");
-            std::process::exit(1);
+            return ExitCode::from(1);
         }}
     }};
+    let mut opts = DirectOptions::default();
+    opts.solve.scheme = tgx_runtime::Scheme::Trapezoidal;
+    let t = std::time::Instant::now();
+    let (outcome, order) = match solve_direct_seeded(&problem, &opts, step, 0.7) {{
+        Ok(r) => r,
+        Err(e) => {{
+            eprintln!("error: solve: {{e}}");
+            return ExitCode::from(4);
+        }}
+    }};
+    let sol = &outcome.solution;
+    let report = &outcome.report;
+    // The model's objective (the endpoint's J is minimised).
+    let objective = if {lib}::MAXIMIZE {{
+        -report.objective
+    }} else {{
+        report.objective
+    }};
     println!("problem {{}}", problem.name);
-    println!(
-        "  nx = {{}}, nu = {{}}, np = {{}}, nv = {{}}, ne = {{}}",
-        problem.nx(),
-        problem.nu(),
-        problem.np(),
-        problem.nv(),
-        problem.ne()
-    );
-    for s in &problem.sets {{
-        println!("  {{:?}} {{}}: {{}} member(s)", s.role, s.name, s.members.len());
+    println!("status {{}}", status_str(sol.status));
+    println!("objective {{objective}}");
+    if let Some(ph) = sol.phases.first() {{
+        println!("tf {{}}", ph.tf);
     }}
-    println!("  functionals: {{}}", problem.functionals.len());
-    println!("  integrals: {{}}", problem.integrals.len());
-    println!("  path functions: {{}}", problem.path.len());
-    println!("  endpoint rows: {{}} (objective + {{}} constraints)", problem.endpoint.names.len(), problem.endpoint.names.len().saturating_sub(1));
+    println!("verified {{}}", report.verified);
+    for c in report.failures() {{
+        println!("failed {{}}: {{}} not in [{{}}, {{}}]", c.name, c.value, c.lo, c.hi);
+    }}
+    let info = RunInfo {{
+        strategy: "direct",
+        order: &order,
+        wall_s: t.elapsed().as_secs_f64(),
+        iterations: outcome.stages.iter().map(|s| s.iterations).sum(),
+        stages: &outcome.stages,
+        message: None,
+        maximize: {lib}::MAXIMIZE,
+    }};
+    match write_all(std::path::Path::new(&out), &problem, sol, report, &info) {{
+        Ok(w) => println!("wrote {{}}", w.solution_json.display()),
+        Err(e) => {{
+            eprintln!("error: {{e}}");
+            return ExitCode::from(1);
+        }}
+    }}
+    if report.verified {{
+        ExitCode::SUCCESS
+    }} else {{
+        ExitCode::from(3)
+    }}
+}}
+
+fn usage() -> ExitCode {{
+    eprintln!("{{USAGE}}");
+    ExitCode::from(2)
 }}
 "#
     )
 }
 
-/// `tgxc build MODEL.tgx -o DIR [--force]`; returns the exit code.
+/// `tgxc build MODEL.tgx -o DIR [--force] [--runtime-path DIR |
+/// --runtime-version VER]`; returns the exit code.
 pub fn cli_build(args: &[String]) -> i32 {
+    const USAGE: &str =
+        "usage: tgxc build MODEL.tgx -o DIR [--force] [--runtime-path DIR | --runtime-version VER]";
     let mut model = None;
     let mut out = None;
-    let mut force = false;
+    let mut opts = CrateOptions::default();
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "-o" | "--out" => out = it.next().cloned(),
-            "-f" | "--force" => force = true,
+            "-f" | "--force" => opts.overwrite = true,
+            "--runtime-path" => match it.next() {
+                Some(p) => opts.runtime = RuntimeDep::Path(PathBuf::from(p)),
+                None => {
+                    eprintln!("error: --runtime-path needs a directory\n{USAGE}");
+                    return 2;
+                }
+            },
+            "--runtime-version" => match it.next() {
+                Some(v) => opts.runtime = RuntimeDep::Version(v.clone()),
+                None => {
+                    eprintln!("error: --runtime-version needs a version\n{USAGE}");
+                    return 2;
+                }
+            },
             s if s.starts_with('-') => {
-                eprintln!(
-                    "error: unknown option `{s}`\nusage: tgxc build MODEL.tgx -o DIR [--force]"
-                );
+                eprintln!("error: unknown option `{s}`\n{USAGE}");
                 return 2;
             }
             s => model = Some(s.to_string()),
         }
     }
     let (Some(model), Some(out)) = (model, out) else {
-        eprintln!("usage: tgxc build MODEL.tgx -o DIR [--force]");
+        eprintln!("{USAGE}");
         return 2;
     };
-    match build_crate(&model, &out, force) {
+    if let RuntimeDep::Path(p) = &opts.runtime {
+        if !is_runtime_dir(p) {
+            eprintln!(
+                "error: {} is not tgx-runtime's directory (no Cargo.toml naming tgx-runtime)",
+                p.display()
+            );
+            return 1;
+        }
+    }
+    match build_crate_with(&model, &out, &opts) {
         Ok(()) => {
             println!("wrote crate to {out} (cd {out} && cargo run --release -- DATA.json)");
             0
@@ -215,5 +454,45 @@ pub fn cli_build(args: &[String]) -> i32 {
             eprintln!("error: {e}");
             1
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths() {
+        let r = |a: &str, b: &str| relative_path(Path::new(a), Path::new(b));
+        assert_eq!(
+            r("/w/out/crate", "/w/runtime"),
+            PathBuf::from("../../runtime")
+        );
+        assert_eq!(r("/w", "/w/runtime"), PathBuf::from("runtime"));
+        assert_eq!(r("/tmp/x", "/w/runtime"), PathBuf::from("../../w/runtime"));
+        assert_eq!(r("/w", "/w"), PathBuf::from("."));
+    }
+
+    #[test]
+    fn runtime_dependency_lines() {
+        let tmp = std::env::temp_dir();
+        let (line, root) = runtime_dependency(&tmp, &RuntimeDep::Version("0.3".into()));
+        assert_eq!(line, "tgx-runtime = \"0.3\"");
+        assert_eq!(root, None);
+        // A path that is not there falls back to the version of this crate.
+        let (line, root) = runtime_dependency(
+            &tmp,
+            &RuntimeDep::Path(PathBuf::from("/nonexistent/tgx/runtime")),
+        );
+        assert_eq!(line, "tgx-runtime = \"0.1\"");
+        assert_eq!(root, None);
+        // This workspace's runtime, relative to the output directory.
+        let ws = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .canonicalize()
+            .expect("workspace");
+        let (line, root) = runtime_dependency(&ws.join("a").join("b"), &RuntimeDep::Auto);
+        assert_eq!(line, "tgx-runtime = { path = \"../../runtime\" }");
+        assert_eq!(root, Some(ws));
     }
 }

@@ -7,11 +7,12 @@
 //! same [`Problem`].
 
 use crate::plan::{self, KDef, Options};
+use crate::support::{self, MaxOverSet};
 use crate::Error;
 use std::sync::{Arc, Mutex};
 use tgx_lang::ir::{self, Graph, Instance};
 use tgx_runtime::model::{EvalError, Pattern};
-use tgx_runtime::tgraph::{spec, Data, Kernel, PointFn, Problem};
+use tgx_runtime::tgraph::{spec, Data, DataError, Kernel, PointFn, Problem};
 use tgx_sym::{Tape, Workspace};
 
 /// A kernel evaluated by tapes.
@@ -157,16 +158,49 @@ impl PointFn for TapeFn {
     }
 }
 
-/// The kernels and tables of a model, with tapes: instantiate once per data set.
-pub fn spec(ir: &ir::Model) -> Result<spec::Spec, Error> {
+/// The kernels and tables of a model, with tapes: instantiate once per
+/// data set with [`ModelSpec::instantiate`].
+///
+/// The runtime's [`spec::Spec`] plus what it cannot describe yet
+/// (set functions that are a max over a data-sized loop, completed by
+/// [`crate::support::apply_max_over`]); dereferences to the `Spec`.
+#[derive(Clone)]
+pub struct ModelSpec {
+    pub spec: spec::Spec,
+    pub max_over: Vec<MaxOverSet>,
+}
+
+impl ModelSpec {
+    /// Builds the problem instance for `data` (the same steps as the
+    /// generated `problem(&Data)`).
+    pub fn instantiate(&self, data: &Data) -> Result<Problem, DataError> {
+        let mut p = self.spec.instantiate(data)?;
+        support::apply_max_over(&self.spec, data, &mut p, &self.max_over)?;
+        Ok(p)
+    }
+}
+
+impl std::ops::Deref for ModelSpec {
+    type Target = spec::Spec;
+    fn deref(&self) -> &spec::Spec {
+        &self.spec
+    }
+}
+
+/// The kernels and tables of a model, with tapes.
+pub fn spec(ir: &ir::Model) -> Result<ModelSpec, Error> {
     spec_with(ir, Options::default())
 }
 
 /// [`spec`] with options.
-pub fn spec_with(ir: &ir::Model, opts: Options) -> Result<spec::Spec, Error> {
+pub fn spec_with(ir: &ir::Model, opts: Options) -> Result<ModelSpec, Error> {
     let mut factory =
         |g: &Graph, k: &KDef| -> Result<Kernel, Error> { Ok(Arc::new(TapeFn::new(g, k))) };
-    Ok(plan::build(ir, opts, &mut factory)?.spec)
+    let plan = plan::build(ir, opts, &mut factory)?;
+    Ok(ModelSpec {
+        spec: plan.spec,
+        max_over: plan.max_over,
+    })
 }
 
 /// The runtime data set of a checked instance (sizes included explicitly).

@@ -24,6 +24,8 @@ fn snapshots_of_generated_code() {
         "op",
         "battery",
         "unicycle_camera",
+        "fast_tsp_dwell",
+        "op_nbd",
     ] {
         let file = format!("examples/{name}.tgx");
         let m = model(&file);

@@ -1,5 +1,5 @@
 //! Generates every catalog model the emitter supports into OUT_DIR, plus a
-//! registry `GENERATED` of (model file, spec constructor).
+//! registry `GENERATED` of (model file, problem constructor).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -22,7 +22,7 @@ fn main() {
         }
     }
     let mut all = String::new();
-    let mut registry = String::from("/// A generated model's spec constructor.\npub type SpecFn = fn() -> ::tgx_runtime::tgraph::spec::Spec;\n/// (model file, spec constructor) of every generated model.\npub const GENERATED: &[(&str, SpecFn)] = &[\n");
+    let mut registry = String::from("/// A generated model's problem constructor.\npub type ProblemFn = fn(&::tgx_runtime::tgraph::Data) -> Result<::tgx_runtime::tgraph::Problem, ::tgx_runtime::tgraph::DataError>;\n/// (model file, problem constructor) of every generated model.\npub const GENERATED: &[(&str, ProblemFn)] = &[\n");
     let mut skipped = String::from("/// Models the emitter does not support yet, with the reason.\npub const SKIPPED: &[(&str, &str)] = &[\n");
     for (k, (dir, f)) in files.iter().enumerate() {
         let rel = format!(
@@ -34,12 +34,20 @@ fn main() {
         match tgx_codegen::compile_to(f, &sub) {
             Ok(path) => {
                 let module = module_of(&path);
+                if rel == "examples/fast_tsp_dwell.tgx" {
+                    // The binary `tgxc build` writes, over this crate's copy
+                    // of the model (inner doc comments cannot be included).
+                    let lib = format!("tgx_codegen_demo::catalog::m{k}::{module}");
+                    let main = tgx_codegen::scaffold::main_source(&lib, "fast_tsp_dwell")
+                        .replace("//!", "//");
+                    let _ = std::fs::write(out.join("solve_dwell.rs"), main);
+                }
                 let _ = writeln!(
                     all,
                     "pub mod m{k} {{ include!({:?}); }}",
                     path.display().to_string()
                 );
-                let _ = writeln!(registry, "    ({rel:?}, m{k}::{module}::spec),");
+                let _ = writeln!(registry, "    ({rel:?}, m{k}::{module}::problem),");
                 println!("cargo:rerun-if-changed={}", f.display());
             }
             Err(e) => {

@@ -204,6 +204,14 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
     let mut reported = 0usize;
     let mut extra = 0usize;
     let mut touching = 0usize;
+    // Overlap is harmless when every functional on both sets only asks
+    // whether the city was visited (`W`): the CETSP and OP benchmarks have
+    // overlapping neighbourhoods.
+    let walk_only = |set: usize| {
+        let mut on = m.functionals.iter().filter(|f| f.set == set).peekable();
+        on.peek().is_some() && on.all(|f| f.kind == crate::ir::FunctionalKind::Walk)
+    };
+    let mut allowed: Vec<(String, String)> = Vec::new();
     for i in 0..cities.len() {
         for j in i + 1..cities.len() {
             let (a, b) = (&cities[i], &cities[j]);
@@ -225,6 +233,12 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
             }
             match geom::relation(&a.shape, &b.shape) {
                 Relation::Disjoint => {}
+                Relation::Overlap if walk_only(a.set) && walk_only(b.set) => {
+                    allowed.push((
+                        member_name(m, a.set, a.value),
+                        member_name(m, b.set, b.value),
+                    ));
+                }
                 Relation::Overlap => {
                     if reported >= MAX_REPORTED {
                         extra += 1;
@@ -257,6 +271,7 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
                     }
                     out.push(d);
                 }
+                Relation::Touching if walk_only(a.set) && walk_only(b.set) => {}
                 Relation::Touching => {
                     touching += 1;
                     if touching <= MAX_REPORTED {
@@ -281,6 +296,41 @@ fn pairwise(m: &Model, cities: &mut [Member], spans: &[Span], out: &mut Vec<Diag
                 }
             }
         }
+    }
+    if let Some((na, nb)) = allowed.first() {
+        let n = allowed.len();
+        let set = cities
+            .iter()
+            .find(|c| &member_name(m, c.set, c.value) == na)
+            .map_or(0, |c| c.set);
+        let mut d = Diagnostic::warning(
+            "W0153",
+            if n == 1 {
+                format!("cities {na} and {nb} overlap")
+            } else {
+                format!("{n} pairs of cities overlap, e.g. {na} and {nb}")
+            },
+            spans.get(set).copied().unwrap_or_default(),
+            "overlapping cities",
+        )
+        .with_note(
+            "allowed: the model only asks whether each city is visited (`W`), \
+             so one pass through an overlap can visit both",
+        );
+        if n > 1 {
+            let more: Vec<String> = allowed
+                .iter()
+                .skip(1)
+                .take(MAX_REPORTED)
+                .map(|(a, b)| format!("{a}/{b}"))
+                .collect();
+            d = d.with_note(format!(
+                "also {}{}",
+                more.join(", "),
+                if n - 1 > MAX_REPORTED { ", …" } else { "" }
+            ));
+        }
+        out.push(d);
     }
     if extra > 0 {
         if let Some(last) = out.iter_mut().rev().find(|d| d.code == "E0114") {

@@ -32,6 +32,7 @@
 //! | W0150 | disjointness of cities cannot be proven (shape kind, moving sets) |
 //! | W0151 | cities touch (meet on their boundaries only) |
 //! | W0152 | the data file has an item the model does not declare |
+//! | W0153 | cities overlap, allowed because only `W` counts their visits |
 
 use crate::ast::{self, BinOp, Expr, ExprKind, RelOp, Stmt, StmtKind, UnOp};
 use crate::data::{self, DataFile, DataValue, Dim, SizeEnv, SizeOrigin};

@@ -10,7 +10,9 @@
 //!   includes `include_str!` of it, so Cargo rebuilds when it changes.
 //!
 //! Model errors become `compile_error!`s carrying the diagnostics' text, at
-//! the span of the string literal holding the model.
+//! the span of the string literal holding the model (stable Rust cannot
+//! point inside a literal); for an inline model the text names the Rust
+//! file, line and column of the offending model text.
 
 use proc_macro::TokenStream;
 use proc_macro2::Span;
@@ -71,6 +73,39 @@ fn expand_source(
     }
 }
 
+/// An inline model. Diagnostics name the Rust file and its lines: the model
+/// is checked as if it started where its text starts in the file (blank
+/// lines and spaces before it), which is exact for a raw string or a string
+/// without escapes; otherwise lines are counted from the literal's start.
+fn expand_inline(lit: &LitStr) -> proc_macro2::TokenStream {
+    let value = lit.value();
+    let token = lit.token().to_string();
+    let open = token.find('"').map(|k| k + 1);
+    // `"…"` or `r#…"…"#…`: the closing side is the hashes and one quote.
+    let close = open.map(|k| k - usize::from(token.starts_with('r')));
+    let content = open
+        .zip(close)
+        .and_then(|(k, c)| token.get(k..token.len().saturating_sub(c)));
+    // Only ever called inside the proc macro, where this conversion holds.
+    let span = lit.span().unwrap();
+    let (line, column) = (span.start().line(), span.start().column());
+    let file = span.file();
+    let file = if file.is_empty() {
+        "<tgraph!>".to_string()
+    } else {
+        file
+    };
+    match (open, content) {
+        (Some(k), Some(c)) if c == value && line > 0 => {
+            let mut padded = "\n".repeat(line - 1);
+            padded.push_str(&" ".repeat(column.saturating_sub(1) + k));
+            padded.push_str(&value);
+            expand_source(&padded, &file, lit.span(), None)
+        }
+        _ => expand_source(&value, &file, lit.span(), None),
+    }
+}
+
 fn expand_file(lit: &LitStr) -> proc_macro2::TokenStream {
     let rel = lit.value();
     let base = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
@@ -89,7 +124,7 @@ fn expand_file(lit: &LitStr) -> proc_macro2::TokenStream {
 #[proc_macro]
 pub fn tgraph(input: TokenStream) -> TokenStream {
     match syn::parse::<Input>(input) {
-        Ok(Input::Inline(lit)) => expand_source(&lit.value(), "<tgraph!>", lit.span(), None).into(),
+        Ok(Input::Inline(lit)) => expand_inline(&lit).into(),
         Ok(Input::File(lit)) => expand_file(&lit).into(),
         Err(e) => e.to_compile_error().into(),
     }

@@ -6,7 +6,10 @@
 //! cancel out. After the criterion groups, a least-squares line through the
 //! medians is printed: its slope (µs per node) is the number to report, and
 //! the ratio of the per-node cost at 10 000 and 100 nodes shows whether the
-//! growth is linear.
+//! growth is linear. The number of clarabel (interior-point) iterations in
+//! those 3 SQP iterations depends on the mesh, so the cost per QP iteration
+//! (one KKT factorisation and its solves) is printed and fitted too: that is
+//! the quantity whose linearity the sparse linear algebra decides.
 //!
 //! `cargo bench -p tgx-runtime --bench sqp_iteration`
 
@@ -19,25 +22,49 @@ use tgx_runtime::{solve, Scheme};
 const NODES: [usize; 5] = [100, 300, 1000, 3000, 10_000];
 /// Sizes whose single measurement takes longer than this are measured once,
 /// outside criterion.
-const CRITERION_MAX_SECONDS: f64 = 0.5;
+const CRITERION_MAX_SECONDS: f64 = 0.2;
 
-fn timed_solve(case: &tgx_runtime::problems::Case, intervals: usize, max_iter: usize) -> Duration {
+/// Wall time and QP iterations of a solve stopped after `max_iter`.
+fn timed_solve(
+    case: &tgx_runtime::problems::Case,
+    intervals: usize,
+    max_iter: usize,
+) -> (Duration, usize) {
     let mut opts = case.options(Scheme::Trapezoidal, intervals);
     opts.max_iter = max_iter;
     let start = Instant::now();
     let res = solve(case.model.as_ref(), &opts);
     let t = start.elapsed();
-    if let Err(e) = res {
-        eprintln!("solve failed at {intervals} intervals: {e}");
+    match res {
+        Ok(sol) => (t, sol.qp_iterations),
+        Err(e) => {
+            eprintln!("solve failed at {intervals} intervals: {e}");
+            (t, 0)
+        }
     }
-    t
 }
 
-/// One SQP iteration's cost at `nodes` nodes (never negative).
+/// One SQP iteration's cost at `nodes` nodes (never negative) and the QP
+/// iterations of those 3 SQP iterations.
+fn one_iteration_qp(case: &tgx_runtime::problems::Case, nodes: usize) -> (Duration, usize) {
+    let (t1, q1) = timed_solve(case, nodes - 1, 1);
+    let (t4, q4) = timed_solve(case, nodes - 1, 4);
+    (t4.saturating_sub(t1) / 3, q4.saturating_sub(q1))
+}
+
 fn one_iteration(case: &tgx_runtime::problems::Case, nodes: usize) -> Duration {
-    let t1 = timed_solve(case, nodes - 1, 1);
-    let t4 = timed_solve(case, nodes - 1, 4);
-    t4.saturating_sub(t1) / 3
+    one_iteration_qp(case, nodes).0
+}
+
+/// Least-squares line `y = slope x + icept`.
+fn fit(pts: &[(f64, f64)]) -> (f64, f64) {
+    let n = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let (mx, my) = (sx / n, sy / n);
+    let sxy: f64 = pts.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = pts.iter().map(|(x, _)| (x - mx).powi(2)).sum();
+    let slope = sxy / sxx;
+    (slope, my - slope * mx)
 }
 
 fn main() {
@@ -49,20 +76,23 @@ fn main() {
         }
     };
     // Probe each size once; criterion (>= 10 samples) only where one
-    // measurement is cheap, a direct median (or a single run for the
-    // largest, slow sizes) everywhere.
-    let probes: Vec<(usize, f64)> = NODES
+    // measurement is cheap; a median of 3 (one run for slow sizes) for the
+    // fit.
+    let probes: Vec<(usize, f64, usize)> = NODES
         .iter()
-        .map(|&n| (n, one_iteration(&case, n).as_secs_f64()))
+        .map(|&n| {
+            let (t, q) = one_iteration_qp(&case, n);
+            (n, t.as_secs_f64(), q)
+        })
         .collect();
     let mut c = Criterion::default()
         .sample_size(10)
-        .warm_up_time(Duration::from_millis(500))
-        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2))
         .configure_from_args();
     {
         let mut g = c.benchmark_group("sqp_iteration_goddard_trap");
-        for &(nodes, probe) in &probes {
+        for &(nodes, probe, _) in &probes {
             if probe > CRITERION_MAX_SECONDS {
                 continue;
             }
@@ -75,32 +105,39 @@ fn main() {
     c.final_summary();
 
     let mut pts = Vec::new();
-    for &(nodes, probe) in &probes {
-        let reps = if probe > CRITERION_MAX_SECONDS { 1 } else { 5 };
-        let mut v: Vec<f64> = std::iter::once(probe * 1e6)
-            .chain((1..reps).map(|_| one_iteration(&case, nodes).as_secs_f64() * 1e6))
+    let mut qpts = Vec::new();
+    println!("\none SQP iteration, Goddard trapezoidal (median of 3; 1 run where slow):");
+    for &(nodes, probe, q) in &probes {
+        let reps = if probe > CRITERION_MAX_SECONDS { 1 } else { 3 };
+        let mut v: Vec<(f64, usize)> = std::iter::once((probe * 1e6, q))
+            .chain((1..reps).map(|_| {
+                let (t, q) = one_iteration_qp(&case, nodes);
+                (t.as_secs_f64() * 1e6, q)
+            }))
             .collect();
-        v.sort_by(f64::total_cmp);
-        pts.push((nodes as f64, v[v.len() / 2]));
-    }
-    let n = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
-    let (mx, my) = (sx / n, sy / n);
-    let sxy: f64 = pts.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
-    let sxx: f64 = pts.iter().map(|(x, _)| (x - mx).powi(2)).sum();
-    let slope = sxy / sxx;
-    let icept = my - slope * mx;
-    println!("\none SQP iteration, Goddard trapezoidal (median of 5; 1 run where slow):");
-    for (x, y) in &pts {
-        println!("  {:>6} nodes: {:>10.1} µs  ({:.2} µs/node)", x, y, y / x);
-    }
-    println!("least-squares fit: {slope:.3} µs per node + {icept:.1} µs");
-    if let (Some(first), Some(last)) = (pts.first(), pts.last()) {
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (us, q) = v[v.len() / 2];
+        let per_qp = us * 3.0 / (q.max(1) as f64);
         println!(
-            "per-node cost at {} vs {} nodes: {:.2}× (1 = linear)",
-            last.0,
-            first.0,
-            (last.1 / last.0) / (first.1 / first.0)
+            "  {nodes:>6} nodes: {us:>12.1} µs  ({:.2} µs/node), {q} QP iterations in 3 SQP iterations, {per_qp:.1} µs per QP iteration ({:.3} µs/node)",
+            us / nodes as f64,
+            per_qp / nodes as f64
         );
+        pts.push((nodes as f64, us));
+        qpts.push((nodes as f64, per_qp));
+    }
+    let (slope, icept) = fit(&pts);
+    println!("least-squares fit per SQP iteration: {slope:.3} µs per node + {icept:.1} µs");
+    let (qslope, qicept) = fit(&qpts);
+    println!("least-squares fit per QP iteration: {qslope:.4} µs per node + {qicept:.1} µs");
+    for (name, p) in [("SQP", &pts), ("QP", &qpts)] {
+        if let (Some(first), Some(last)) = (p.first(), p.last()) {
+            println!(
+                "per-node cost per {name} iteration at {} vs {} nodes: {:.2}x (1 = linear)",
+                last.0,
+                first.0,
+                (last.1 / last.0) / (first.1 / first.0)
+            );
+        }
     }
 }

@@ -57,6 +57,7 @@
 pub mod ad;
 pub mod kernel_ad;
 pub mod model;
+pub mod output;
 pub mod problems;
 pub mod strategy;
 pub mod tgraph;

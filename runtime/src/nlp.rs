@@ -88,6 +88,9 @@ pub(crate) struct Nlp<'m> {
     gl: Vec<f64>,
     chol: Vec<f64>,
     w: Vec<f64>,
+    /// Make each Hessian block PSD in [`Nlp::hessian`] (default). The SQP
+    /// loop turns this off to try the exact Hessian first.
+    pub convexify: bool,
 }
 
 fn eval_err(phase: Option<usize>, node: Option<usize>, error: EvalError) -> SolveError {
@@ -339,6 +342,7 @@ impl<'m> Nlp<'m> {
             gl: Vec::new(),
             chol: Vec::new(),
             w: vec![0.0; lay.ncon],
+            convexify: true,
             ph,
             e: vec![0.0; ne],
             eout: vec![0.0; 1 + nb],
@@ -961,7 +965,7 @@ impl<'m> Nlp<'m> {
                         b[ia * dd + ib] = sa * self.lay.dvar[el.gid[bb]] * mm[a * m + bb];
                     }
                 }
-                if make_psd(b, dd, &mut chol) {
+                if self.convexify && make_psd(b, dd, &mut chol) {
                     stats.projected += 1;
                 }
                 let mut s = 0;

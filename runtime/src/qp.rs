@@ -82,6 +82,94 @@ enum Src {
     Const(f64),
 }
 
+/// The augmented-Lagrangian term `ρ/2 ‖A_E Δ − b_E‖²` over the equality
+/// rows (linearised equalities and fixed variables) added to the QP
+/// objective. On the feasible set of the QP it changes nothing (same step,
+/// same multipliers), but it adds curvature along the constraint normals,
+/// so an exact Lagrangian Hessian that is only positive definite on the
+/// null space of the equalities becomes a convex `P` clarabel accepts.
+struct Augment {
+    /// Slot in the augmented pattern of every entry of the NLP Hessian.
+    pslot: Vec<usize>,
+    /// `(jac position a, jac position b, slot)`: `P[slot] += ρ J_a J_b`.
+    pairs: Vec<(usize, usize, usize)>,
+    /// Per equality row (in `rows.eq` order): `(column, jac position)`.
+    eqrows: Vec<Vec<(usize, usize)>>,
+    /// Slot of the diagonal entry of each fixed variable.
+    fixslot: Vec<usize>,
+
+    /// Upper-triangular pattern of `P + ρ (A_Eᵀ A_E)` (values scratch).
+    mat: CscMatrix<f64>,
+}
+
+/// Longest equality row (nonzeros) included in the augmentation.
+const AUGMENT_MAX_ROW: usize = 64;
+
+impl Augment {
+    fn new(rows: &QpRows, p: &CscMatrix<f64>, jac: &CscMatrix<f64>, ntot: usize) -> Augment {
+        let mut eq_index = vec![usize::MAX; rows.m];
+        for (k, &i) in rows.eq.iter().enumerate() {
+            eq_index[i] = k;
+        }
+        let mut eqrows: Vec<Vec<(usize, usize)>> = vec![Vec::new(); rows.eq.len()];
+        for j in 0..jac.n {
+            for q in jac.colptr[j]..jac.colptr[j + 1] {
+                let k = eq_index[jac.rowval[q]];
+                if k != usize::MAX {
+                    eqrows[k].push((j, q));
+                }
+            }
+        }
+        let mut trow = Vec::new();
+        let mut tcol = Vec::new();
+        for j in 0..p.n {
+            for k in p.colptr[j]..p.colptr[j + 1] {
+                trow.push(p.rowval[k]);
+                tcol.push(j);
+            }
+        }
+        let np = trow.len();
+        // Rows with many entries (quadrature rows of integrals, endpoint
+        // rows over all nodes) would make `A_Eᵀ A_E` dense: leave them out.
+        for row in eqrows.iter_mut() {
+            if row.len() > AUGMENT_MAX_ROW {
+                row.clear();
+            }
+        }
+        let mut pair_pos = Vec::new();
+        for row in &eqrows {
+            for (a, &(ja, pa)) in row.iter().enumerate() {
+                for &(jb, pb) in &row[a..] {
+                    // Columns are sorted within a row, so ja <= jb.
+                    trow.push(ja);
+                    tcol.push(jb);
+                    pair_pos.push((pa, pb));
+                }
+            }
+        }
+        let npair = pair_pos.len();
+        for &j in &rows.fixed {
+            trow.push(j);
+            tcol.push(j);
+        }
+        let asm = assemble(ntot, ntot, &trow, &tcol);
+        let pslot = asm.slot[..np].to_vec();
+        let pairs = pair_pos
+            .iter()
+            .zip(&asm.slot[np..np + npair])
+            .map(|(&(a, b), &s)| (a, b, s))
+            .collect();
+        let fixslot = asm.slot[np + npair..].to_vec();
+        Augment {
+            pslot,
+            pairs,
+            eqrows,
+            fixslot,
+            mat: asm.mat,
+        }
+    }
+}
+
 /// Result of one QP solve (in scaled NLP terms).
 pub(crate) struct QpOut {
     pub status: SolverStatus,
@@ -96,6 +184,11 @@ pub(crate) struct Qp {
     src: Vec<Src>,
     anz: Vec<f64>,
     q: Vec<f64>,
+    /// `obj * grad` (and the elastic penalties) before the augmentation shift.
+    q_base: Vec<f64>,
+    al: Option<Augment>,
+    /// Augmentation weight used by the last full solve.
+    al_rho: f64,
     b: Vec<f64>,
     nslack: usize,
     /// Primal step (length `n`).
@@ -124,8 +217,16 @@ pub(crate) struct QpData<'a> {
     pub obj: f64,
     /// Elastic penalty.
     pub rho: f64,
+    /// Augmented-Lagrangian weight on the equality rows (0: plain `P`;
+    /// only used by a QP built with `augment`).
+    pub al_rho: f64,
 }
 
+/// clarabel settings: defaults (static regularisation 1e-8 with iterative
+/// refinement) without presolve. A cheaper variant (regularisation 1e-10,
+/// no refinement: 2.6× less time per IPM iteration on Goddard QPs) was
+/// measured and dropped: the SQP path is sensitive to the less accurate
+/// steps (Goddard 14 → 43 SQP iterations, catalyst stopped converging).
 fn settings() -> DefaultSettings<f64> {
     let mut s = DefaultSettingsBuilder::<f64>::default()
         .verbose(false)
@@ -135,19 +236,15 @@ fn settings() -> DefaultSettings<f64> {
         .build()
         .unwrap_or_default();
     s.presolve_enable = false;
-    if std::env::var("TGX_QP_NOREFINE").is_ok() {
-        s.iterative_refinement_enable = false;
-    }
-    if std::env::var("TGX_QP_NOEQUIL").is_ok() {
-        s.equilibrate_enable = false;
-    }
     s.verbose = false;
-    s.direct_solve_method = std::env::var("TGX_QP_LDL").unwrap_or_else(|_| "qdldl".into());
+    s.direct_solve_method = "qdldl".into();
     s
 }
 
 impl Qp {
-    pub fn new(rows: &QpRows, d: &QpData, elastic: bool) -> Result<Qp, String> {
+    /// With `augment` (ignored for the elastic QP) the `P` pattern also
+    /// holds `A_Eᵀ A_E`, so [`QpData::al_rho`] can be positive.
+    pub fn new(rows: &QpRows, d: &QpData, elastic: bool, augment: bool) -> Result<Qp, String> {
         let n = rows.n;
         let m = rows.m;
         // QP rows of each general constraint and each variable (up to two, signed).
@@ -247,11 +344,23 @@ impl Qp {
                 Src::Const(sg) => sg,
             };
         }
-        // P padded with empty columns for the slacks.
-        let mut pcolptr = d.p.colptr.clone();
-        let last = *pcolptr.last().unwrap_or(&0);
-        pcolptr.extend(std::iter::repeat_n(last, nslack));
-        let pmat = CscMatrix::new(ntot, ntot, pcolptr, d.p.rowval.clone(), d.p.nzval.clone());
+        // P padded with empty columns for the slacks, or the augmented pattern.
+        let (pmat, al) = if augment && !elastic {
+            let mut al = Augment::new(rows, d.p, jac, ntot);
+            al.mat.nzval.iter_mut().for_each(|v| *v = 0.0);
+            for (k, &s) in al.pslot.iter().enumerate() {
+                al.mat.nzval[s] += d.p.nzval[k];
+            }
+            (al.mat.clone(), Some(al))
+        } else {
+            let mut pcolptr = d.p.colptr.clone();
+            let last = *pcolptr.last().unwrap_or(&0);
+            pcolptr.extend(std::iter::repeat_n(last, nslack));
+            (
+                CscMatrix::new(ntot, ntot, pcolptr, d.p.rowval.clone(), d.p.nzval.clone()),
+                None,
+            )
+        };
         let mut cones = Vec::new();
         if rows.nzero() > 0 {
             cones.push(SupportedConeT::ZeroConeT(rows.nzero()));
@@ -271,6 +380,9 @@ impl Qp {
             vrow,
             src,
             anz: amat.nzval.clone(),
+            q_base: vec![0.0; ntot],
+            al,
+            al_rho: 0.0,
             q: vec![0.0; ntot],
             b: vec![0.0; mrows],
             nslack,
@@ -336,27 +448,69 @@ impl Qp {
                     Src::Const(sg) => sg,
                 };
             }
-            for (qi, g) in self.q[..n].iter_mut().zip(d.grad) {
+            for (qi, g) in self.q_base[..n].iter_mut().zip(d.grad) {
                 *qi = d.obj * g;
             }
-            for qi in self.q[n..].iter_mut() {
+            for qi in self.q_base[n..].iter_mut() {
                 *qi = d.rho;
             }
-            self.solver
-                .update_P(&d.p.nzval)
-                .map_err(|e| format!("clarabel update_P: {e}"))?;
+            self.al_rho = if self.al.is_some() { d.al_rho } else { 0.0 };
+            match &mut self.al {
+                Some(al) => {
+                    let rho = self.al_rho;
+                    let nz = &mut al.mat.nzval;
+                    nz.iter_mut().for_each(|v| *v = 0.0);
+                    for (k, &s) in al.pslot.iter().enumerate() {
+                        nz[s] += d.p.nzval[k];
+                    }
+                    if rho > 0.0 {
+                        let jv = &d.jac.nzval;
+                        for &(a, b, s) in &al.pairs {
+                            nz[s] += rho * jv[a] * jv[b];
+                        }
+                        for &s in &al.fixslot {
+                            nz[s] += rho;
+                        }
+                    }
+                    self.solver
+                        .update_P(&al.mat.nzval)
+                        .map_err(|e| format!("clarabel update_P: {e}"))?;
+                }
+                None => self
+                    .solver
+                    .update_P(&d.p.nzval)
+                    .map_err(|e| format!("clarabel update_P: {e}"))?,
+            }
             self.solver
                 .update_A(&self.anz)
                 .map_err(|e| format!("clarabel update_A: {e}"))?;
+        }
+        self.fill_b(d);
+        if !only_b || self.al_rho > 0.0 {
+            // q = q_base − ρ A_Eᵀ b_E (the augmentation's linear term).
+            self.q.copy_from_slice(&self.q_base);
+            if let (Some(al), true) = (&self.al, self.al_rho > 0.0) {
+                let rho = self.al_rho;
+                for (k, row) in al.eqrows.iter().enumerate() {
+                    let bk = rho * self.b[k];
+                    for &(j, p) in row {
+                        self.q[j] -= bk * d.jac.nzval[p];
+                    }
+                }
+                let ne = self.rows.eq.len();
+                for (t, &j) in self.rows.fixed.iter().enumerate() {
+                    self.q[j] -= rho * self.b[ne + t];
+                }
+            }
             self.solver
                 .update_q(&self.q)
                 .map_err(|e| format!("clarabel update_q: {e}"))?;
         }
-        self.fill_b(d);
         self.solver
             .update_b(&self.b)
             .map_err(|e| format!("clarabel update_b: {e}"))?;
         self.solver.solve();
+        let iters = self.solver.solution.iterations as usize;
         let sol = &self.solver.solution;
         self.dx.copy_from_slice(&sol.x[..n]);
         self.slack_sum = sol.x[n..].iter().map(|v| v.max(0.0)).sum();
@@ -382,7 +536,7 @@ impl Qp {
         self.time += sol.solve_time;
         Ok(QpOut {
             status: sol.status,
-            iters: sol.iterations as usize,
+            iters,
         })
     }
 }
@@ -397,5 +551,46 @@ fn rows_clone(r: &QpRows) -> QpRows {
         lo: r.lo.clone(),
         ub: r.ub.clone(),
         lb: r.lb.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `min ½(Δ₁² − Δ₂²) + ½Δ₁  s.t.  Δ₂ = 1`: `P` is indefinite but
+    /// positive definite on the null space of the equality; with the
+    /// augmentation the convex QP has the same solution and multiplier.
+    #[test]
+    fn augmentation_convexifies_on_the_null_space() {
+        let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, -1.0]);
+        let jac = CscMatrix::new(1, 2, vec![0, 0, 1], vec![0], vec![1.0]);
+        let inf = f64::INFINITY;
+        let rows = QpRows::new(&[1.0], &[1.0], &[-inf, -inf], &[inf, inf]);
+        let d = QpData {
+            p: &p,
+            jac: &jac,
+            grad: &[0.5, 0.0],
+            c: &[0.0],
+            z: &[0.0, 0.0],
+            con_lo: &[1.0],
+            con_hi: &[1.0],
+            var_lo: &[-inf, -inf],
+            var_hi: &[inf, inf],
+            obj: 1.0,
+            rho: 0.0,
+            al_rho: 1.0,
+        };
+        let mut qp = Qp::new(&rows, &d, false, true).expect("setup");
+        let out = qp.solve(&d, false).expect("solve");
+        assert!(
+            matches!(out.status, SolverStatus::Solved),
+            "{:?}",
+            out.status
+        );
+        assert!((qp.dx[0] + 0.5).abs() < 1e-7, "dx = {:?}", qp.dx);
+        assert!((qp.dx[1] - 1.0).abs() < 1e-7, "dx = {:?}", qp.dx);
+        // Stationarity of the *unaugmented* QP: P Δ + g + Jᵀλ = 0.
+        assert!((-qp.dx[1] + qp.lam[0]).abs() < 1e-6, "lam = {:?}", qp.lam);
     }
 }

@@ -1,4 +1,6 @@
-//! The SQP loop: convexified exact-Hessian QP subproblems (clarabel), an l1
+//! The SQP loop: exact-Hessian QP subproblems made convex by an
+//! augmented-Lagrangian term on the equality rows (falling back to per-node
+//! PSD projection when clarabel rejects them; see `qp.rs`), an l1
 //! merit line search with a second-order correction, an elastic QP when the
 //! linearisation is inconsistent, a feasibility-restoration mode, and honest
 //! termination.
@@ -18,6 +20,11 @@ use crate::{colloc, PhaseSolution, Residuals, Scheme, Solution, SolveError, Solv
 
 const ETA: f64 = 1e-4;
 const REG_MIN: f64 = 1e-9;
+/// Weight of the augmented-Lagrangian term on the equality rows of the
+/// exact-Hessian QP (scaled variables and rows, so O(1)). Measured on the
+/// validation set: 1 and 10 give the same iteration counts, 1 fewer QP
+/// iterations on Goddard.
+const AL_RHO: f64 = 1.0;
 
 struct Bounds {
     vlo: Vec<f64>,
@@ -163,6 +170,14 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut lam = vec![0.0; m];
     let mut mu = vec![0.0; n];
     let mut reg = REG_MIN;
+    // Exact-Hessian QP with the augmented-Lagrangian term (see `qp.rs`);
+    // after a failure the convexified Hessian is used for `skip_exact`
+    // iterations, doubling on consecutive failures.
+    let al_rho0 = AL_RHO;
+    let mut skip_exact = 0usize;
+    let mut exact_backoff = 1usize;
+    // Consecutive line-search failures at a feasible point.
+    let mut stuck = 0usize;
     nlp.hessian(&zu, &lam, 1.0, reg)?;
     let rows = QpRows::new(&bd.clo, &bd.chi, &bd.vlo, &bd.vhi);
     let mut qp = {
@@ -178,8 +193,9 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             var_hi: &bd.vhi,
             obj: 1.0,
             rho: 0.0,
+            al_rho: 0.0,
         };
-        Qp::new(&rows, &data, false).map_err(SolveError::Invalid)?
+        Qp::new(&rows, &data, false, al_rho0 > 0.0).map_err(SolveError::Invalid)?
     };
     if opts.verbose {
         let (ka, kl) = qp.kkt_nnz();
@@ -276,8 +292,13 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let mut qp_it = 0usize;
         let v0 = viol1(&nlp.c, &bd.clo, &bd.chi);
         let mut lin_viol = 0.0;
+        let mut tried_exact = false;
         if !restoration {
+            let mut exact = al_rho0 > 0.0 && skip_exact == 0;
+            skip_exact = skip_exact.saturating_sub(1);
+            tried_exact = exact;
             for _attempt in 0..6 {
+                nlp.convexify = !exact;
                 nlp.hessian(&zu, &lam, 1.0, reg)?;
                 let data = QpData {
                     p: &nlp.hess,
@@ -291,10 +312,17 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                     var_hi: &bd.vhi,
                     obj: 1.0,
                     rho: 0.0,
+                    al_rho: if exact { al_rho0 } else { 0.0 },
                 };
                 let out = qp.solve(&data, false).map_err(SolveError::Invalid)?;
                 qp_it += out.iters;
                 match out.status {
+                    SolverStatus::Solved | SolverStatus::AlmostSolved
+                        if exact && quad_upper(&nlp.hess, &qp.dx) < 0.0 =>
+                    {
+                        // Negative curvature along the step: convexify.
+                        exact = false;
+                    }
                     SolverStatus::Solved | SolverStatus::AlmostSolved => {
                         got = true;
                         break;
@@ -302,6 +330,9 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                     SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                         elastic = true;
                         break;
+                    }
+                    _ if exact => {
+                        exact = false;
                     }
                     _ => {
                         // Unbounded or numerical trouble: more regularisation.
@@ -318,10 +349,23 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                 elastic = true;
             }
         }
+        let exact_used = !nlp.convexify;
+        if tried_exact {
+            if exact_used {
+                exact_backoff = 1;
+            } else {
+                skip_exact = exact_backoff;
+                exact_backoff = (2 * exact_backoff).min(8);
+            }
+        }
+        nlp.convexify = true;
         if elastic {
             if restoration {
                 nlp.hessian(&zu, &lam, 0.0, reg.max(1e-6))?;
             } else {
+                if exact_used {
+                    nlp.hessian(&zu, &lam, 1.0, reg)?;
+                }
                 rho = rho.max(10.0 * penalty).max(10.0 * norm_inf(&lam));
             }
             let data = QpData {
@@ -336,9 +380,10 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                 var_hi: &bd.vhi,
                 obj,
                 rho: if restoration { 1.0 } else { rho },
+                al_rho: 0.0,
             };
             if eqp.is_none() {
-                eqp = Some(Qp::new(&rows, &data, true).map_err(SolveError::Invalid)?);
+                eqp = Some(Qp::new(&rows, &data, true, false).map_err(SolveError::Invalid)?);
             }
             let e = eqp
                 .as_mut()
@@ -396,7 +441,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let nu = if restoration {
             1.0
         } else {
-            let mut nu = penalty.max(1.01 * norm_inf(&lam_qp));
+            let lmax = 1.01 * norm_inf(&lam_qp);
+            let mut nu = penalty.max(lmax);
             if pred_viol > 0.0 {
                 nu = nu.max((gdx + 0.5 * dpd) / (0.5 * pred_viol));
             }
@@ -448,6 +494,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                             var_hi: &bd.vhi,
                             obj,
                             rho,
+                            al_rho: 0.0,
                         };
                         let sq = if elastic { eqp.as_mut() } else { Some(&mut qp) };
                         if let Some(sq) = sq {
@@ -508,12 +555,23 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                 };
                 break;
             }
+            if vinf <= opts.tol && stuck < 3 {
+                // Feasible already: restoration (which also forgets the
+                // multipliers) cannot help. Retry with the convexified
+                // Hessian and more regularisation instead.
+                stuck += 1;
+                skip_exact = skip_exact.max(exact_backoff);
+                reg = (reg * 100.0).max(1e-6);
+                last_tag = 'f';
+                continue;
+            }
             restoration = true;
             resto_start_viol = v0;
             resto_steps = 0;
             last_tag = 'r';
             continue;
         }
+        stuck = 0;
         // ---- accept ------------------------------------------------------------
         z.copy_from_slice(&zt);
         zu.copy_from_slice(&ztu);

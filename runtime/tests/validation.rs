@@ -16,7 +16,7 @@
 //! value; N = 100 for catalyst and glider, see the notes at those tests).
 //!
 //! Cases the solver does not get right yet assert today's behaviour with a
-//! `FIXME(core)` (catalyst, glider from the COPS guess);
+//! `FIXME(core)` (catalyst with HS, glider from the COPS guess);
 //! `notes/validation-status.md` has the current table.
 
 use tgx_runtime::problems::{self, Case, Expect, Validation};
@@ -126,15 +126,36 @@ fn trap_glider_cops_100_from_cops_guess() {
     let (n, v) = (c.reference.mesh, c.reference.trapezoidal);
     assert_optimum(&c, Scheme::Trapezoidal, n, v, 1e-3);
 }
-/// FIXME(core): catalyst does not converge today — `IterationLimit` after
-/// 500 iterations with primal 4e-11 but the dual residual stalling near 1e-5
-/// on the singular arc (IPOPT: 19 iterations). Asserted is today's
-/// behaviour: within 100 iterations the objective is within 1e-3 of the
-/// IPOPT value, and if the solve says it converged it must match to 1e-5.
+/// Converges since the QP uses the exact Hessian with an augmented-Lagrangian
+/// term (`Acceptable` after 37 iterations, J = −0.0480693858, rel. 5.5e-7
+/// from IPOPT's −0.0480693592 on the same NLP; it used to stop at the
+/// iteration limit with the dual residual stalling on the singular arc).
 #[test]
 fn trap_catalyst_cops_100() {
     let c = case("catalyst");
-    catalyst_today(&c, Scheme::Trapezoidal, c.reference.trapezoidal, 1e-5);
+    let mut opts = c.options(Scheme::Trapezoidal, 100);
+    opts.max_iter = 100;
+    let sol = match solve(c.model.as_ref(), &opts) {
+        Ok(s) => s,
+        Err(e) => panic!("catalyst: solve error: {e}"),
+    };
+    let want = c.reference.objective(c.reference.trapezoidal);
+    let rel = (sol.objective - want).abs() / want.abs();
+    eprintln!(
+        "catalyst trap N=100: {:?} after {} iterations, J = {:.10}, rel {rel:.1e}",
+        sol.status, sol.iterations, sol.objective
+    );
+    assert!(
+        matches!(sol.status, Status::Optimal | Status::Acceptable),
+        "status {:?} after {} iterations",
+        sol.status,
+        sol.iterations
+    );
+    assert!(
+        rel <= 1e-5,
+        "J = {}, want {want} (rel {rel:.1e})",
+        sol.objective
+    );
 }
 
 fn catalyst_today(c: &Case, scheme: Scheme, literature_value: f64, tol_if_converged: f64) {
@@ -218,7 +239,7 @@ fn hs_steering() {
 /// IPOPT, rel. 5.6e-4; −0.0480983 at N = 50, 8.8e-4), an artefact of the
 /// discretisation.
 ///
-/// FIXME(core): `IterationLimit` today, as for the trapezoidal case.
+/// FIXME(core): `IterationLimit` today (the trapezoidal case converges).
 #[test]
 fn hs_catalyst_100() {
     let c = case("catalyst");

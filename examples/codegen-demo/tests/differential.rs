@@ -65,6 +65,15 @@ fn kernels(p: &Problem) -> Vec<(String, Kernel, Vec<f64>)> {
             ));
         }
     }
+    for f in &p.functionals {
+        if let tgx_runtime::tgraph::FunctionalKind::Return(b) = &f.kind {
+            out.push((
+                format!("rate {}", f.name),
+                b.kernel.clone(),
+                b.params.clone(),
+            ));
+        }
+    }
     for (n, b) in &p.integrals {
         out.push((n.clone(), b.kernel.clone(), b.params.clone()));
     }
@@ -102,16 +111,19 @@ fn generated_code_matches_the_tape() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut rng = Rng(12345);
     let mut compared = 0usize;
-    for (file, spec_fn) in GENERATED {
+    for (file, problem_fn) in GENERATED {
         let src = std::fs::read_to_string(root.join(file)).expect("model file");
         let m = tgx_codegen::scaffold::check_source(&src).expect("model checks");
-        let gen_spec = spec_fn();
         let tape_spec = tgx_codegen::tape::spec(&m).expect("tape spec");
-        let data = random_data(&gen_spec, &mut rng);
-        let pg = gen_spec.instantiate(&data).expect("generated instantiate");
+        let data = random_data(&tape_spec, &mut rng);
+        let pg = problem_fn(&data).expect("generated instantiate");
         let pt = tape_spec.instantiate(&data).expect("tape instantiate");
         assert_eq!(pg.endpoint.names, pt.endpoint.names, "{file}");
         assert_eq!(pg.endpoint.lo, pt.endpoint.lo, "{file}");
+        assert_eq!(pg.sets.len(), pt.sets.len(), "{file}");
+        for (a, b) in pg.sets.iter().zip(&pt.sets) {
+            assert_eq!(a.members, b.members, "{file}: members of {}", a.name);
+        }
         let (kg, kt) = (kernels(&pg), kernels(&pt));
         assert_eq!(kg.len(), kt.len(), "{file}: kernel count");
         for ((name, g, gp), (_, t, tp)) in kg.iter().zip(&kt) {
@@ -148,9 +160,10 @@ fn generated_code_matches_the_tape() {
         }
     }
     eprintln!("compared {compared} kernel evaluations; skipped: {SKIPPED:?}");
-    assert!(GENERATED
-        .iter()
-        .any(|(f, _)| f.ends_with("fast_cemtspfn_2.tgx")));
+    assert!(SKIPPED.is_empty(), "{SKIPPED:?}");
+    for must in ["fast_cemtspfn_2.tgx", "fast_tsp_dwell.tgx", "op_nbd.tgx"] {
+        assert!(GENERATED.iter().any(|(f, _)| f.ends_with(must)), "{must}");
+    }
     assert!(compared > 50);
 }
 

@@ -228,14 +228,29 @@ pub struct Seed {
     pub order: Vec<(usize, usize)>,
     /// Surrogate length of the open path.
     pub length: f64,
-    /// Guessed final time.
+    /// Guessed final time (relative to `t0`).
     pub tf: f64,
+    /// Per visited member, in order: guessed arrival and departure times
+    /// (relative to `t0`).
+    pub stops: Vec<(f64, f64)>,
     pub guess: GuessFn,
 }
 
 /// Builds an order and a guess for the problem, or `None` when the hints
 /// do not say where the vehicle's position is.
 pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<Seed> {
+    seed_with_order(problem, hints, speed_fraction, None)
+}
+
+/// [`seed`] along a given order of `(family, member)` city members (members
+/// without geometry or not in the problem are skipped), or along the best
+/// surrogate order when `order` is `None`.
+pub fn seed_with_order(
+    problem: &Problem,
+    hints: &Hints,
+    speed_fraction: f64,
+    order: Option<&[(usize, usize)]>,
+) -> Option<Seed> {
     let pos = hints.position?;
     let mut cities = Vec::new();
     let mut city_geo = Vec::new();
@@ -262,7 +277,13 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
     let n = cities.len();
     let sur = Surrogate::new(pts, &obstacles);
     let ids: Vec<usize> = (1..=n).collect();
-    let order = best_order(&sur.cost, 0, &ids, n + 1);
+    let order = match order {
+        Some(o) => o
+            .iter()
+            .filter_map(|c| cities.iter().position(|x| x == c).map(|k| k + 1))
+            .collect(),
+        None => best_order(&sur.cost, 0, &ids, n + 1),
+    };
     let length = super::order::path_cost(&sur.cost, 0, &order, n + 1);
     let speed = hints.max_speed.unwrap_or(1.0) * speed_fraction;
     // Dwell per city: the largest lower bound of a time-on-task functional
@@ -285,6 +306,7 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
     let mut prev = 0;
     let mut stops: Vec<usize> = order.clone();
     stops.push(n + 1);
+    let mut times = Vec::with_capacity(order.len());
     for &s in &stops {
         for p in sur.path(prev, s).into_iter().skip(1) {
             let last = knots.last().map_or(start, |k| k.1);
@@ -292,8 +314,10 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
             knots.push((t, p));
         }
         if s <= n {
+            let arrive = t;
             t += dwell(cities[s - 1]);
             knots.push((t, sur.points[s]));
+            times.push((arrive, t));
         }
         prev = s;
     }
@@ -337,6 +361,7 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
         order: order.iter().map(|&s| cities[s - 1]).collect(),
         length,
         tf,
+        stops: times,
         guess,
     })
 }

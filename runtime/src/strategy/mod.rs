@@ -6,11 +6,14 @@
 //!   width, each stage warm-started from the previous one, then correction
 //!   re-solves that shift each functional by its measured exact shortfall
 //!   (SOLVING.md §3) until the exact verifier accepts the answer.
-//! * sequenced (visiting order + multi-phase dwell problem): not built yet.
+//! * [`sequenced`] — a visiting order from the obstacle-aware surrogate, then
+//!   one multi-phase problem with a dwell phase per visit, driven by
+//!   [`sequenced::solve_sequenced`].
 
 pub mod direct;
 pub mod guess;
 pub mod order;
+pub mod sequenced;
 
 use std::time::Duration;
 
@@ -187,7 +190,7 @@ pub fn solve_direct_seeded(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::ad::Scalar;
     use crate::kernel_ad::{AdFn, AdKernel};
@@ -264,13 +267,13 @@ mod tests {
         }
     }
 
-    fn b<F: AdFn + 'static>(f: F, params: Vec<f64>) -> Bound {
+    pub(crate) fn b<F: AdFn + 'static>(f: F, params: Vec<f64>) -> Bound {
         Bound {
             kernel: Arc::new(AdKernel(f)),
             params,
         }
     }
-    fn var(name: &str, lo: f64, hi: f64) -> Var {
+    pub(crate) fn var(name: &str, lo: f64, hi: f64) -> Var {
         Var {
             name: name.into(),
             lo,
@@ -281,7 +284,7 @@ mod tests {
     /// Fast TSP with one dwell: single integrator `x' = w`, `|w_i| <= 1`,
     /// start and end at the origin, `T[C] >= 1` in the disk of radius 0.5
     /// centred at (2, 0). The optimum is `tf = 1.5 + 1 + 1.5 = 4`.
-    fn one_city() -> Problem {
+    pub(crate) fn one_city() -> Problem {
         Problem {
             name: "one_city".into(),
             states: vec![var("x1", -10.0, 10.0), var("x2", -10.0, 10.0)],
@@ -333,7 +336,7 @@ mod tests {
     }
 
     /// A return rate `r = x1·x2 + t`.
-    struct Rate;
+    pub(crate) struct Rate;
     impl AdFn for Rate {
         fn nin(&self) -> usize {
             5

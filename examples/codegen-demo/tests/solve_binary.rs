@@ -1,0 +1,68 @@
+//! The binary `tgxc build` writes (compiled here as `solve-dwell`): exit
+//! codes and output on a small data set and on bad data.
+
+use std::process::Command;
+
+#[test]
+fn generated_binary_solves_and_reports() {
+    let exe = env!("CARGO_BIN_EXE_solve-dwell");
+    let base = std::env::temp_dir().join(format!("tgx-solve-dwell-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).expect("temp dir");
+    // One unit square, dwell 1: the optimum is tf = 1.
+    let data = base.join("one.json");
+    std::fs::write(
+        &data,
+        r#"{"verts": [[[0,0],[1,0],[1,1],[0,1]]], "tau": [1]}"#,
+    )
+    .expect("data");
+    let sol = base.join("solution");
+    let run = Command::new(exe)
+        .arg(&data)
+        .arg("-o")
+        .arg(&sol)
+        .output()
+        .expect("binary runs");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    eprintln!("{stdout}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        stdout.starts_with("problem fast_tsp_dwell\nstatus "),
+        "{stdout}"
+    );
+    let verified = stdout.contains("\nverified true");
+    // FIXME(issue 5): the solver does not always verify this problem
+    // today; the exit code must agree with the printed verification.
+    assert_eq!(run.status.code(), Some(if verified { 0 } else { 3 }));
+    let objective: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("objective "))
+        .and_then(|s| s.trim().parse().ok())
+        .expect("objective printed");
+    assert!((1.0 - 1e-6..2.0).contains(&objective), "{objective}");
+    let json = std::fs::read_to_string(sol.join("solution.json")).expect("solution.json");
+    assert!(
+        json.contains(&format!("\"verified\": {verified}")),
+        "{json}"
+    );
+    assert!(sol.join("route.svg").is_file() && sol.join("trajectory.csv").is_file());
+
+    // Data errors: exit code 1, the item named.
+    std::fs::write(&data, r#"{"verts": [[[0,0],[1,0]]], "tau": [1, 2]}"#).expect("data");
+    let run = Command::new(exe).arg(&data).output().expect("binary runs");
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("tau"));
+    let run = Command::new(exe)
+        .arg(base.join("missing.json"))
+        .output()
+        .expect("runs");
+    assert_eq!(run.status.code(), Some(1));
+    // Usage errors: 2.
+    let run = Command::new(exe).output().expect("runs");
+    assert_eq!(run.status.code(), Some(2));
+    let run = Command::new(exe)
+        .args(["a.json", "--step", "-1"])
+        .output()
+        .expect("runs");
+    assert_eq!(run.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&base);
+}

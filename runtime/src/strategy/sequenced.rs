@@ -1,0 +1,1102 @@
+//! The sequenced strategy: a visiting order, then one multi-phase optimal
+//! control problem with a dwell phase per visit (ARCHITECTURE.md, SOLVING.md
+//! §2).
+//!
+//! For an order `c_1, …, c_K` of city members the model has `2K + 1` phases
+//! `travel_0, dwell_1, travel_1, …, dwell_K, travel_K` sharing the problem's
+//! states, controls and statics:
+//!
+//! * every phase carries the dynamics, the problem's path functions and one
+//!   row `φ_k(v) >= margin` per forbidden member;
+//! * dwell phase `j` adds `φ_{c_j}(v) <= -margin` (the label stays inside the
+//!   city for the whole phase) and, for a member with a time window, phase
+//!   time bounds inside the window;
+//! * the problem's integrands are integrated in every phase and summed; the
+//!   rate of a return functional `R[c_j]` is integrated over dwell phase `j`;
+//! * the problem's endpoint function sees `t0`, `x(t0)` of the first phase,
+//!   `tf`, `x(tf)` of the last, and for each vertex functional of a visited
+//!   member a smooth stand-in that bounds the exact value from below:
+//!   `T = ` the dwell phase's duration, `R = ` the dwell phase's return
+//!   integral, `W = 1`, `D = 2`; unvisited members get 0;
+//! * consecutive phases are linked by `t0_{k+1} = tf_k`, `x0_{k+1} = xf_k`.
+//!
+//! Nothing is smoothed: every function is a kernel of the problem, so the
+//! NLP is as smooth as the model. The exact verifier judges the result;
+//! when it finds a violation between collocation nodes the driver tightens
+//! the corresponding margin (or refines the mesh) and re-solves
+//! warm-started.
+
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use super::direct::Unsupported;
+use super::{guess, Outcome, Stage, StrategyError};
+use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
+use crate::tgraph::{Bound, FunctionalKind, Problem, SetRole};
+use crate::verify::{verify, Report, SolutionTrajectory, Tolerances};
+use crate::{solve, Guess, Mesh, Scheme, Solution, SolveOptions, Status};
+
+fn lower(r: usize, c: usize) -> (usize, usize) {
+    if r >= c {
+        (r, c)
+    } else {
+        (c, r)
+    }
+}
+
+/// One kernel in a [`Stack`], with its scatter maps.
+struct Block {
+    bound: Bound,
+    first_row: usize,
+    jac_map: Vec<usize>,
+    hess_map: Vec<usize>,
+}
+
+/// Kernels over the same phase point stacked row-wise, with the union
+/// sparsity of their Jacobians and Lagrangian Hessians.
+struct Stack {
+    blocks: Vec<Block>,
+    jac: Pattern,
+    hess: Pattern,
+    scratch: RefCell<Vec<f64>>,
+}
+
+impl Stack {
+    fn new(nv: usize, bounds: Vec<Bound>) -> Stack {
+        let mut jac = Pattern::new(0, nv);
+        let mut hess = Pattern::new(nv, nv);
+        let mut at: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let mut blocks = Vec::with_capacity(bounds.len());
+        let mut largest = 0;
+        for bound in bounds {
+            let first_row = jac.nrows;
+            jac.nrows += bound.kernel.nout();
+            let jp = bound.kernel.jac_pattern();
+            let mut jac_map = Vec::with_capacity(jp.nnz());
+            for (&r, &c) in jp.rows.iter().zip(&jp.cols) {
+                jac_map.push(jac.nnz());
+                jac.push(first_row + r, c);
+            }
+            let hp = bound.kernel.hess_pattern();
+            let hess_map = hp
+                .rows
+                .iter()
+                .zip(&hp.cols)
+                .map(|(&r, &c)| {
+                    let key = lower(r, c);
+                    *at.entry(key).or_insert_with(|| {
+                        hess.push(key.0, key.1);
+                        hess.nnz() - 1
+                    })
+                })
+                .collect();
+            largest = largest.max(jp.nnz()).max(hp.nnz());
+            blocks.push(Block {
+                bound,
+                first_row,
+                jac_map,
+                hess_map,
+            });
+        }
+        Stack {
+            blocks,
+            jac,
+            hess,
+            scratch: RefCell::new(vec![0.0; largest]),
+        }
+    }
+
+    fn eval(&self, v: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+        for b in &self.blocks {
+            let n = b.bound.kernel.nout();
+            b.bound
+                .kernel
+                .eval(v, &b.bound.params, &mut out[b.first_row..b.first_row + n])?;
+        }
+        Ok(())
+    }
+
+    fn jac(&self, v: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        let buf = &mut *self.scratch.borrow_mut();
+        for b in &self.blocks {
+            let n = b.jac_map.len();
+            b.bound.kernel.jac(v, &b.bound.params, &mut buf[..n])?;
+            for (&i, &x) in b.jac_map.iter().zip(&buf[..n]) {
+                vals[i] = x;
+            }
+        }
+        Ok(())
+    }
+
+    fn hess(&self, v: &[f64], lambda: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        vals.iter_mut().for_each(|x| *x = 0.0);
+        let buf = &mut *self.scratch.borrow_mut();
+        for b in &self.blocks {
+            let n = b.hess_map.len();
+            if n == 0 {
+                continue;
+            }
+            let m = b.bound.kernel.nout();
+            let lam = &lambda[b.first_row..b.first_row + m];
+            if lam.iter().all(|&l| l == 0.0) {
+                continue;
+            }
+            b.bound
+                .kernel
+                .hess(v, &b.bound.params, lam, &mut buf[..n])?;
+            for (&i, &x) in b.hess_map.iter().zip(&buf[..n]) {
+                vals[i] += x;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What a phase is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PhaseKind {
+    Travel,
+    /// Dwell in the `j`-th visited member of the order.
+    Dwell(usize),
+}
+
+struct PhaseInfo {
+    kind: PhaseKind,
+    stack: Stack,
+    /// Path rows (problem's path functions, forbidden members, the city).
+    npath: usize,
+    path_lo: Vec<f64>,
+    path_hi: Vec<f64>,
+    path_names: Vec<String>,
+    /// Which path rows are inequalities a margin applies to, and how.
+    row_kind: Vec<RowKind>,
+    nint: usize,
+    int_names: Vec<String>,
+    /// Time window the phase must lie in (dwell phases of windowed members).
+    window: Option<(f64, f64)>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowKind {
+    /// A row of the problem's own path functions.
+    Path,
+    /// `φ >= margin` of a forbidden member.
+    Forbid,
+    /// `φ <= -margin` of the visited city.
+    City,
+}
+
+/// Margins the driver tightens when the exact verifier finds violations
+/// between collocation nodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Margins {
+    /// Forbidden members are held at `φ >= forbid` (normalised units).
+    pub forbid: f64,
+    /// Visited cities are held at `φ <= -city` during their dwell.
+    pub city: f64,
+    /// Inequality rows of the problem's path functions are tightened by
+    /// `path · (1 + |bound|)` at each finite bound.
+    pub path: f64,
+}
+
+impl Default for Margins {
+    fn default() -> Self {
+        Margins {
+            forbid: 1e-4,
+            city: 1e-4,
+            path: 1e-6,
+        }
+    }
+}
+
+/// The multi-phase model of the sequenced strategy for one visiting order.
+pub struct SequencedModel<'a> {
+    problem: &'a Problem,
+    /// `(family, member)` visited, in order.
+    pub order: Vec<(usize, usize)>,
+    pub margins: Margins,
+    phases: Vec<PhaseInfo>,
+    /// Offset of each phase's block in the endpoint input, then of `p`.
+    e_off: Vec<usize>,
+    /// Problem endpoint input `pe[i] = off[i] + Σ a · e[j]` for `(j, a)` in
+    /// `map[i]`.
+    map: Vec<Vec<(usize, f64)>>,
+    off: Vec<f64>,
+    end_jac: Pattern,
+    /// Per problem-Jacobian entry, `(value index, coefficient)`.
+    end_jac_map: Vec<Vec<(usize, f64)>>,
+    /// Linkage entries: `(value index, constant value)`.
+    end_jac_const: Vec<(usize, f64)>,
+    end_hess: Pattern,
+    end_hess_map: Vec<Vec<(usize, f64)>>,
+    nb: usize,
+    nlink: usize,
+    scratch: RefCell<(Vec<f64>, Vec<f64>)>,
+}
+
+impl<'a> SequencedModel<'a> {
+    /// Builds the model of `problem` for the visiting `order` of city
+    /// members `(family, member)`.
+    pub fn new(
+        problem: &'a Problem,
+        order: &[(usize, usize)],
+        margins: Margins,
+    ) -> Result<Self, Unsupported> {
+        let nx = problem.nx();
+        let nv = problem.nv();
+        let np = problem.np();
+        for &(f, m) in order {
+            let ok = problem
+                .sets
+                .get(f)
+                .is_some_and(|fam| fam.role == SetRole::City && m < fam.members.len());
+            if !ok {
+                return Err(Unsupported(format!(
+                    "visit ({f}, {m}) is not a city member of the problem"
+                )));
+            }
+        }
+        let visit_of = |f: usize, m: usize| order.iter().position(|&c| c == (f, m));
+        for f in &problem.functionals {
+            if problem.sets[f.family].role != SetRole::City {
+                return Err(Unsupported(format!(
+                    "the functional {} on a forbidden set",
+                    f.name
+                )));
+            }
+        }
+        // Return functionals per visit: their rate kernels.
+        let mut rates: Vec<Vec<(usize, Bound)>> = vec![Vec::new(); order.len()];
+        for (fi, f) in problem.functionals.iter().enumerate() {
+            if let (FunctionalKind::Return(r), Some(j)) = (&f.kind, visit_of(f.family, f.member)) {
+                rates[j].push((fi, r.clone()));
+            }
+        }
+
+        // Common rows of every phase.
+        let mut common: Vec<Bound> = vec![problem.dynamics.clone()];
+        let (mut lo, mut hi, mut names, mut kinds) = (vec![], vec![], vec![], vec![]);
+        for p in &problem.path {
+            common.push(p.g.clone());
+            for k in 0..p.lo.len() {
+                lo.push(p.lo[k]);
+                hi.push(p.hi[k]);
+                names.push(p.names.get(k).cloned().unwrap_or_else(|| format!("g{k}")));
+                kinds.push(RowKind::Path);
+            }
+        }
+        for fam in problem.sets.iter().filter(|f| f.role == SetRole::Forbidden) {
+            for m in &fam.members {
+                // A windowed forbidden set is held at all times: conservative.
+                common.push(Bound {
+                    kernel: fam.phi.clone(),
+                    params: m.params.clone(),
+                });
+                lo.push(0.0);
+                hi.push(f64::INFINITY);
+                names.push(format!("outside {}[{}]", fam.name, m.index));
+                kinds.push(RowKind::Forbid);
+            }
+        }
+        let integrals: Vec<Bound> = problem.integrals.iter().map(|(_, b)| b.clone()).collect();
+        let int_names: Vec<String> = problem.integrals.iter().map(|(n, _)| n.clone()).collect();
+        let nq = integrals.len();
+
+        let mut phases = Vec::with_capacity(2 * order.len() + 1);
+        let mut push_phase = |kind: PhaseKind| {
+            let mut bounds = common.clone();
+            let (mut plo, mut phi, mut pnames, mut pkinds) =
+                (lo.clone(), hi.clone(), names.clone(), kinds.clone());
+            let mut inames = int_names.clone();
+            let mut window = None;
+            if let PhaseKind::Dwell(j) = kind {
+                let (f, m) = order[j];
+                let fam = &problem.sets[f];
+                let mem = &fam.members[m];
+                bounds.push(Bound {
+                    kernel: fam.phi.clone(),
+                    params: mem.params.clone(),
+                });
+                plo.push(f64::NEG_INFINITY);
+                phi.push(0.0);
+                pnames.push(format!("inside {}[{}]", fam.name, mem.index));
+                pkinds.push(RowKind::City);
+                window = mem.window;
+            }
+            let npath = plo.len();
+            bounds.extend(integrals.iter().cloned());
+            if let PhaseKind::Dwell(j) = kind {
+                for (fi, r) in &rates[j] {
+                    bounds.push(r.clone());
+                    inames.push(format!("rate of {}", problem.functionals[*fi].name));
+                }
+            }
+            let nint = inames.len();
+            phases.push(PhaseInfo {
+                kind,
+                stack: Stack::new(nv, bounds),
+                npath,
+                path_lo: plo,
+                path_hi: phi,
+                path_names: pnames,
+                row_kind: pkinds,
+                nint,
+                int_names: inames,
+                window,
+            });
+        };
+        push_phase(PhaseKind::Travel);
+        for j in 0..order.len() {
+            push_phase(PhaseKind::Dwell(j));
+            push_phase(PhaseKind::Travel);
+        }
+        let nph = phases.len();
+
+        // Endpoint input offsets.
+        let mut e_off = Vec::with_capacity(nph + 1);
+        let mut o = 0;
+        for ph in &phases {
+            e_off.push(o);
+            o += 2 + 2 * nx + ph.nint;
+        }
+        e_off.push(o);
+        let ne = o + np;
+
+        // The affine map to the problem's endpoint input.
+        let pne = problem.ne();
+        let nf = problem.functionals.len();
+        let mut map: Vec<Vec<(usize, f64)>> = vec![Vec::new(); pne];
+        let mut off = vec![0.0; pne];
+        let (first, last) = (e_off[0], e_off[nph - 1]);
+        map[0].push((first, 1.0));
+        map[1 + nx].push((last + 1 + nx, 1.0));
+        for s in 0..nx {
+            map[1 + s].push((first + 1 + s, 1.0));
+            map[2 + nx + s].push((last + 2 + nx + s, 1.0));
+        }
+        let head = 2 + 2 * nx;
+        for (fi, f) in problem.functionals.iter().enumerate() {
+            let Some(j) = visit_of(f.family, f.member) else {
+                continue;
+            };
+            let k = 2 * j + 1;
+            let ok = e_off[k];
+            match &f.kind {
+                FunctionalKind::TimeOnTask => {
+                    map[head + fi].push((ok + 1 + nx, 1.0));
+                    map[head + fi].push((ok, -1.0));
+                }
+                FunctionalKind::Walk => off[head + fi] = 1.0,
+                FunctionalKind::Degree => off[head + fi] = 2.0,
+                FunctionalKind::Return(_) => {
+                    let r = rates[j].iter().position(|(g, _)| *g == fi).unwrap_or(0);
+                    map[head + fi].push((ok + head + nq + r, 1.0));
+                }
+            }
+        }
+        for q in 0..nq {
+            for &ok in &e_off[..nph] {
+                map[head + nf + q].push((ok + head + q, 1.0));
+            }
+        }
+        for s in 0..np {
+            map[head + nf + nq + s].push((e_off[nph] + s, 1.0));
+        }
+
+        // Endpoint Jacobian: problem rows through the map, then linkage.
+        let ek = &problem.endpoint.f.kernel;
+        let nb = problem.endpoint.lo.len();
+        let nlink = (nph - 1) * (1 + nx);
+        let mut end_jac = Pattern::new(1 + nb + nlink, ne);
+        let mut jat: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let ejp = ek.jac_pattern();
+        let mut end_jac_map = Vec::with_capacity(ejp.nnz());
+        for (&r, &i) in ejp.rows.iter().zip(&ejp.cols) {
+            let entries = map[i]
+                .iter()
+                .map(|&(j, a)| {
+                    let idx = *jat.entry((r, j)).or_insert_with(|| {
+                        end_jac.push(r, j);
+                        end_jac.nnz() - 1
+                    });
+                    (idx, a)
+                })
+                .collect();
+            end_jac_map.push(entries);
+        }
+        let mut end_jac_const = Vec::new();
+        let mut row = 1 + nb;
+        for k in 0..nph - 1 {
+            let (a, b) = (e_off[k], e_off[k + 1]);
+            // t0_{k+1} - tf_k, then x0_{k+1} - xf_k.
+            end_jac.push(row, b);
+            end_jac_const.push((end_jac.nnz() - 1, 1.0));
+            end_jac.push(row, a + 1 + nx);
+            end_jac_const.push((end_jac.nnz() - 1, -1.0));
+            row += 1;
+            for s in 0..nx {
+                end_jac.push(row, b + 1 + s);
+                end_jac_const.push((end_jac.nnz() - 1, 1.0));
+                end_jac.push(row, a + 2 + nx + s);
+                end_jac_const.push((end_jac.nnz() - 1, -1.0));
+                row += 1;
+            }
+        }
+
+        // Endpoint Hessian: Aᵀ H A on the lower triangle.
+        let ehp = ek.hess_pattern();
+        let mut end_hess = Pattern::new(ne, ne);
+        let mut hat: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let mut end_hess_map = Vec::with_capacity(ehp.nnz());
+        for (&i1, &i2) in ehp.rows.iter().zip(&ehp.cols) {
+            let mut entries = Vec::new();
+            for &(ja, a) in &map[i1] {
+                for &(jb, b) in &map[i2] {
+                    let coeff = if i1 == i2 {
+                        if ja < jb {
+                            continue;
+                        }
+                        a * b
+                    } else if ja == jb {
+                        2.0 * a * b
+                    } else {
+                        a * b
+                    };
+                    let key = lower(ja, jb);
+                    let idx = *hat.entry(key).or_insert_with(|| {
+                        end_hess.push(key.0, key.1);
+                        end_hess.nnz() - 1
+                    });
+                    entries.push((idx, coeff));
+                }
+            }
+            end_hess_map.push(entries);
+        }
+        let nbuf = ejp.nnz().max(ehp.nnz());
+        Ok(SequencedModel {
+            problem,
+            order: order.to_vec(),
+            margins,
+            phases,
+            e_off,
+            map,
+            off,
+            end_jac,
+            end_jac_map,
+            end_jac_const,
+            end_hess,
+            end_hess_map,
+            nb,
+            nlink,
+            scratch: RefCell::new((vec![0.0; pne], vec![0.0; nbuf])),
+        })
+    }
+
+    /// What phase `k` is.
+    pub fn phase_kind(&self, k: usize) -> PhaseKind {
+        self.phases[k].kind
+    }
+
+    fn problem_input(&self, e: &[f64], pe: &mut [f64]) {
+        for (i, p) in pe.iter_mut().enumerate() {
+            *p = self.off[i] + self.map[i].iter().map(|&(j, a)| a * e[j]).sum::<f64>();
+        }
+    }
+}
+
+impl Model for SequencedModel<'_> {
+    fn num_phases(&self) -> usize {
+        self.phases.len()
+    }
+    fn num_static(&self) -> usize {
+        self.problem.np()
+    }
+    fn static_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let s = &self.problem.statics;
+        (
+            s.iter().map(|v| v.lo).collect(),
+            s.iter().map(|v| v.hi).collect(),
+        )
+    }
+    fn static_names(&self) -> Vec<String> {
+        self.problem
+            .statics
+            .iter()
+            .map(|v| v.name.clone())
+            .collect()
+    }
+    fn phase_dims(&self, k: usize) -> PhaseDims {
+        PhaseDims {
+            nx: self.problem.nx(),
+            nu: self.problem.nu(),
+            npath: self.phases[k].npath,
+            nint: self.phases[k].nint,
+        }
+    }
+    fn phase_bounds(&self, k: usize) -> PhaseBounds {
+        let p = self.problem;
+        let ph = &self.phases[k];
+        let inf = f64::INFINITY;
+        let nx = p.nx();
+        let span = (p.t0.0, p.tf.1);
+        let last = self.phases.len() - 1;
+        let mut t0 = if k == 0 { p.t0 } else { span };
+        let mut tf = if k == last { p.tf } else { span };
+        if let Some((a, b)) = ph.window {
+            t0.0 = t0.0.max(a);
+            tf.1 = tf.1.min(b);
+        }
+        let m = &self.margins;
+        let tighten = |x: f64, s: f64| x + s * (1.0 + x.abs());
+        let (mut lo, mut hi) = (ph.path_lo.clone(), ph.path_hi.clone());
+        for (r, kind) in ph.row_kind.iter().enumerate() {
+            match kind {
+                RowKind::Forbid => lo[r] = m.forbid,
+                RowKind::City => hi[r] = -m.city,
+                RowKind::Path if lo[r] < hi[r] => {
+                    if lo[r].is_finite() {
+                        lo[r] = tighten(lo[r], m.path);
+                    }
+                    if hi[r].is_finite() {
+                        hi[r] = tighten(hi[r], -m.path);
+                    }
+                }
+                RowKind::Path => {}
+            }
+        }
+        PhaseBounds {
+            t0,
+            tf,
+            duration: (0.0, inf),
+            x_lo: p.states.iter().map(|s| s.lo).collect(),
+            x_hi: p.states.iter().map(|s| s.hi).collect(),
+            x0_lo: vec![-inf; nx],
+            x0_hi: vec![inf; nx],
+            xf_lo: vec![-inf; nx],
+            xf_hi: vec![inf; nx],
+            u_lo: p.controls.iter().map(|s| s.lo).collect(),
+            u_hi: p.controls.iter().map(|s| s.hi).collect(),
+            path_lo: lo,
+            path_hi: hi,
+        }
+    }
+    fn phase_names(&self, k: usize) -> PhaseNames {
+        let p = self.problem;
+        PhaseNames {
+            states: p.states.iter().map(|s| s.name.clone()).collect(),
+            controls: p.controls.iter().map(|s| s.name.clone()).collect(),
+            path: self.phases[k].path_names.clone(),
+            integrals: self.phases[k].int_names.clone(),
+        }
+    }
+    fn continuous(&self, k: usize, v: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+        self.phases[k].stack.eval(v, out)
+    }
+    fn continuous_jac_pattern(&self, k: usize) -> Pattern {
+        self.phases[k].stack.jac.clone()
+    }
+    fn continuous_jac(&self, k: usize, v: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        self.phases[k].stack.jac(v, vals)
+    }
+    fn continuous_hess_pattern(&self, k: usize) -> Pattern {
+        self.phases[k].stack.hess.clone()
+    }
+    fn continuous_hess(
+        &self,
+        k: usize,
+        v: &[f64],
+        lambda: &[f64],
+        vals: &mut [f64],
+    ) -> Result<(), EvalError> {
+        self.phases[k].stack.hess(v, lambda, vals)
+    }
+
+    fn num_endpoint(&self) -> usize {
+        self.nb + self.nlink
+    }
+    fn endpoint_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let mut lo = self.problem.endpoint.lo.clone();
+        let mut hi = self.problem.endpoint.hi.clone();
+        lo.resize(self.nb + self.nlink, 0.0);
+        hi.resize(self.nb + self.nlink, 0.0);
+        (lo, hi)
+    }
+    fn endpoint_names(&self) -> Vec<String> {
+        let mut n = self.problem.endpoint.names.clone();
+        let nx = self.problem.nx();
+        for k in 0..self.phases.len() - 1 {
+            n.push(format!("link t ({k}->{})", k + 1));
+            for s in &self.problem.states[..nx] {
+                n.push(format!("link {} ({k}->{})", s.name, k + 1));
+            }
+        }
+        n
+    }
+    fn endpoint(&self, e: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+        let (pe, _) = &mut *self.scratch.borrow_mut();
+        self.problem_input(e, pe);
+        let f = &self.problem.endpoint.f;
+        f.kernel.eval(pe, &f.params, &mut out[..1 + self.nb])?;
+        let nx = self.problem.nx();
+        let mut row = 1 + self.nb;
+        for k in 0..self.phases.len() - 1 {
+            let (a, b) = (self.e_off[k], self.e_off[k + 1]);
+            out[row] = e[b] - e[a + 1 + nx];
+            row += 1;
+            for s in 0..nx {
+                out[row] = e[b + 1 + s] - e[a + 2 + nx + s];
+                row += 1;
+            }
+        }
+        Ok(())
+    }
+    fn endpoint_jac_pattern(&self) -> Pattern {
+        self.end_jac.clone()
+    }
+    fn endpoint_jac(&self, e: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        let (pe, buf) = &mut *self.scratch.borrow_mut();
+        self.problem_input(e, pe);
+        let f = &self.problem.endpoint.f;
+        let n = self.end_jac_map.len();
+        f.kernel.jac(pe, &f.params, &mut buf[..n])?;
+        vals.iter_mut().for_each(|x| *x = 0.0);
+        for (entries, &x) in self.end_jac_map.iter().zip(&buf[..n]) {
+            for &(idx, a) in entries {
+                vals[idx] += a * x;
+            }
+        }
+        for &(idx, c) in &self.end_jac_const {
+            vals[idx] = c;
+        }
+        Ok(())
+    }
+    fn endpoint_hess_pattern(&self) -> Pattern {
+        self.end_hess.clone()
+    }
+    fn endpoint_hess(&self, e: &[f64], lambda: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        let (pe, buf) = &mut *self.scratch.borrow_mut();
+        self.problem_input(e, pe);
+        let f = &self.problem.endpoint.f;
+        let n = self.end_hess_map.len();
+        f.kernel
+            .hess(pe, &f.params, &lambda[..1 + self.nb], &mut buf[..n])?;
+        vals.iter_mut().for_each(|x| *x = 0.0);
+        for (entries, &x) in self.end_hess_map.iter().zip(&buf[..n]) {
+            for &(idx, a) in entries {
+                vals[idx] += a * x;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Options of [`solve_sequenced`].
+#[derive(Clone, Debug)]
+pub struct SequencedOptions {
+    /// Options of every solve (scheme, tolerances, log). `mesh`, `guess`
+    /// and `times_guess` are built by the strategy.
+    pub solve: SolveOptions,
+    pub verify: Tolerances,
+    /// Mesh step: about one collocation interval per `step` time units.
+    pub step: f64,
+    /// Fewest intervals per travel and per dwell phase.
+    pub min_intervals: (usize, usize),
+    /// The guess travels at this fraction of the speed limit.
+    pub speed_fraction: f64,
+    /// A visiting order to use instead of the surrogate's.
+    pub order: Option<Vec<(usize, usize)>>,
+    pub margins: Margins,
+    /// Re-solves allowed after a failed verification (tightened margins,
+    /// refined mesh).
+    pub repairs: usize,
+    /// Wall-clock budget of the whole strategy.
+    pub time_limit: Option<Duration>,
+}
+
+impl Default for SequencedOptions {
+    fn default() -> Self {
+        SequencedOptions {
+            solve: SolveOptions {
+                scheme: Scheme::HermiteSimpson,
+                ..SolveOptions::default()
+            },
+            verify: Tolerances::default(),
+            step: 0.5,
+            min_intervals: (4, 2),
+            speed_fraction: 0.7,
+            order: None,
+            margins: Margins::default(),
+            repairs: 4,
+            time_limit: None,
+        }
+    }
+}
+
+/// The result of [`solve_sequenced`]: the outcome and the order solved.
+pub struct Sequenced {
+    pub outcome: Outcome,
+    pub order: Vec<(usize, usize)>,
+}
+
+/// Tightens the margins behind the failed checks of `report`; returns
+/// whether the mesh should be refined as well (a dynamics failure, or a
+/// failure no margin addresses).
+fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
+    let mut refine = false;
+    let path_names: Vec<&str> = problem
+        .path
+        .iter()
+        .flat_map(|p| p.names.iter().map(String::as_str))
+        .collect();
+    for c in report.failures() {
+        let excess = if c.value > c.hi {
+            c.value - c.hi
+        } else {
+            c.lo - c.value
+        };
+        let excess = if excess.is_finite() { excess } else { 0.0 };
+        let n = c.name.as_str();
+        if n.starts_with("outside ") {
+            margins.forbid = (margins.forbid * 4.0).max(margins.forbid + 2.0 * excess);
+        } else if path_names.iter().any(|p| n.starts_with(p)) {
+            let scale = 1.0 + c.lo.abs().min(c.hi.abs()).min(1e12);
+            // Between-node excess shrinks with the mesh; tighten gently.
+            margins.path = (margins.path * 2.0).max(margins.path + excess / scale);
+            refine = true;
+        } else if n.starts_with("dynamics") {
+            refine = true;
+        } else if problem.endpoint.names.iter().any(|e| e == n) {
+            // A functional's constraint falls short: the label left a city
+            // between nodes during a dwell.
+            margins.city = (margins.city * 10.0).max(1e-3);
+        } else {
+            refine = true;
+        }
+    }
+    refine
+}
+
+/// Solves `problem` with the sequenced strategy: an order from the
+/// obstacle-aware surrogate (or `opts.order`), a guess along it, the
+/// multi-phase dwell problem, exact verification, and repairs of
+/// between-node violations by tightened margins and a refined mesh.
+pub fn solve_sequenced(
+    problem: &Problem,
+    opts: &SequencedOptions,
+) -> Result<Sequenced, StrategyError> {
+    let start = Instant::now();
+    let hints = guess::infer_hints(problem)?;
+    let seed = guess::seed_with_order(problem, &hints, opts.speed_fraction, opts.order.as_deref())
+        .ok_or_else(|| {
+            Unsupported(
+                "the sequenced strategy needs the vehicle's position among the states \
+                 and city geometry to build a visiting order"
+                    .into(),
+            )
+        })?;
+    let order = seed.order.clone();
+    let t0 = problem.t0.0;
+    // Phase times from the seed's stops.
+    let mut times = Vec::with_capacity(2 * order.len() + 1);
+    let mut t = 0.0;
+    for &(a, d) in &seed.stops {
+        times.push((t0 + t, t0 + a));
+        times.push((t0 + a, t0 + d));
+        t = d;
+    }
+    times.push((t0 + t, t0 + seed.tf.max(t)));
+    let mut margins = opts.margins.clone();
+    let mut refine = 1.0;
+    let mut stages = Vec::new();
+    let mut prev: Option<Solution> = None;
+    let mut last: Option<(Solution, Report)> = None;
+    for attempt in 0..=opts.repairs {
+        let model = SequencedModel::new(problem, &order, margins.clone())?;
+        let mut so = opts.solve.clone();
+        let durations: Vec<f64> = match &prev {
+            Some(p) => p.phases.iter().map(|ph| ph.tf - ph.t0).collect(),
+            None => times.iter().map(|(a, b)| b - a).collect(),
+        };
+        so.mesh = durations
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let min = if k % 2 == 0 {
+                    opts.min_intervals.0
+                } else {
+                    opts.min_intervals.1
+                };
+                let n = (refine * d / opts.step.max(1e-9)).ceil();
+                Mesh::uniform((n as usize).clamp(min, 2000))
+            })
+            .collect();
+        match prev.take() {
+            Some(p) => {
+                so.guess = Guess::Solution(Box::new(p));
+                so.times_guess = None;
+            }
+            None => {
+                so.guess = Guess::Function(seed.guess.clone());
+                so.times_guess = Some(times.clone());
+            }
+        }
+        if let Some(limit) = opts.time_limit {
+            let left = limit.saturating_sub(start.elapsed());
+            so.time_limit = Some(so.time_limit.map_or(left, |l| l.min(left)));
+        }
+        let sol = solve(&model, &so)?;
+        let report = verify(
+            problem,
+            &SolutionTrajectory { solution: &sol },
+            &opts.verify,
+        )?;
+        stages.push(Stage {
+            width: 0.0,
+            status: sol.status,
+            iterations: sol.iterations,
+            objective: sol.objective,
+            exact_objective: report.objective,
+            verified: report.verified,
+            wall: sol.wall,
+        });
+        if so.verbose {
+            eprintln!(
+                "sequenced attempt {attempt}: {:?}, objective {:.9}, verified {}, margins {:?}",
+                sol.status, report.objective, report.verified, margins
+            );
+            for c in report.failures() {
+                eprintln!(
+                    "  fails: {} = {:.6e} not in [{:e}, {:e}]",
+                    c.name, c.value, c.lo, c.hi
+                );
+            }
+        }
+        let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
+        let verified = report.verified;
+        prev = Some(sol.clone());
+        last = Some((sol, report));
+        if verified || !converged || attempt == opts.repairs {
+            break;
+        }
+        if opts
+            .time_limit
+            .is_some_and(|l| start.elapsed() >= l.mul_f64(0.9))
+        {
+            break;
+        }
+        if let Some((_, report)) = &last {
+            if repair(problem, report, &mut margins) {
+                refine *= 1.5;
+            }
+        }
+    }
+    let (solution, report) = last.ok_or_else(|| Unsupported("no repairs and no solve".into()))?;
+    Ok(Sequenced {
+        outcome: Outcome {
+            solution,
+            report,
+            stages,
+        },
+        order,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::strategy::tests::{b, one_city, Rate};
+
+    /// Central differences of every Jacobian and Hessian entry of a model
+    /// at a point, per phase and at the endpoint.
+    fn check_derivatives(m: &dyn Model) {
+        let h = 1e-6;
+        let close = |a: f64, fd: f64, tol: f64| (a - fd).abs() < tol * (1.0 + fd.abs());
+        for k in 0..m.num_phases() {
+            let d = m.phase_dims(k);
+            let nv = d.nv(m.num_static());
+            let nc = d.nc();
+            let v: Vec<f64> = (0..nv)
+                .map(|i| 0.3 + 0.37 * i as f64 - 0.1 * k as f64)
+                .collect();
+            let jp = m.continuous_jac_pattern(k);
+            let jac = |x: &[f64]| {
+                let mut jv = vec![0.0; jp.nnz()];
+                m.continuous_jac(k, x, &mut jv).unwrap();
+                jv
+            };
+            let jv = jac(&v);
+            for (e, (&r, &c)) in jp.rows.iter().zip(&jp.cols).enumerate() {
+                let (mut a, mut bb) = (v.clone(), v.clone());
+                a[c] += h;
+                bb[c] -= h;
+                let (mut oa, mut ob) = (vec![0.0; nc], vec![0.0; nc]);
+                m.continuous(k, &a, &mut oa).unwrap();
+                m.continuous(k, &bb, &mut ob).unwrap();
+                let fd = (oa[r] - ob[r]) / (2.0 * h);
+                assert!(
+                    close(jv[e], fd, 1e-6),
+                    "phase {k} J[{r},{c}] {} vs {fd}",
+                    jv[e]
+                );
+            }
+            let lam: Vec<f64> = (0..nc).map(|i| 0.5 - 0.3 * i as f64).collect();
+            let grad = |x: &[f64]| {
+                let jv = jac(x);
+                let mut g = vec![0.0; nv];
+                for (e, (&r, &c)) in jp.rows.iter().zip(&jp.cols).enumerate() {
+                    g[c] += lam[r] * jv[e];
+                }
+                g
+            };
+            let hp = m.continuous_hess_pattern(k);
+            let mut hv = vec![0.0; hp.nnz()];
+            m.continuous_hess(k, &v, &lam, &mut hv).unwrap();
+            for (e, (&r, &c)) in hp.rows.iter().zip(&hp.cols).enumerate() {
+                assert!(r >= c, "phase {k} Hessian entry above the diagonal");
+                let (mut a, mut bb) = (v.clone(), v.clone());
+                a[c] += h;
+                bb[c] -= h;
+                let fd = (grad(&a)[r] - grad(&bb)[r]) / (2.0 * h);
+                assert!(
+                    close(hv[e], fd, 1e-5),
+                    "phase {k} H[{r},{c}] {} vs {fd}",
+                    hv[e]
+                );
+            }
+        }
+        // Endpoint.
+        let ne = crate::model::endpoint_len(m);
+        let no = 1 + m.num_endpoint();
+        let e: Vec<f64> = (0..ne).map(|i| 0.2 + 0.11 * i as f64).collect();
+        let jp = m.endpoint_jac_pattern();
+        let jac = |x: &[f64]| {
+            let mut jv = vec![0.0; jp.nnz()];
+            m.endpoint_jac(x, &mut jv).unwrap();
+            jv
+        };
+        let jv = jac(&e);
+        let mut dense = vec![vec![0.0; ne]; no];
+        for (k, (&r, &c)) in jp.rows.iter().zip(&jp.cols).enumerate() {
+            dense[r][c] += jv[k];
+        }
+        for c in 0..ne {
+            let (mut a, mut bb) = (e.clone(), e.clone());
+            a[c] += h;
+            bb[c] -= h;
+            let (mut oa, mut ob) = (vec![0.0; no], vec![0.0; no]);
+            m.endpoint(&a, &mut oa).unwrap();
+            m.endpoint(&bb, &mut ob).unwrap();
+            for r in 0..no {
+                let fd = (oa[r] - ob[r]) / (2.0 * h);
+                assert!(
+                    close(dense[r][c], fd, 1e-6),
+                    "endpoint J[{r},{c}] {} vs {fd}",
+                    dense[r][c]
+                );
+            }
+        }
+        let lam: Vec<f64> = (0..no).map(|i| 1.0 - 0.2 * i as f64).collect();
+        let grad = |x: &[f64]| {
+            let jv = jac(x);
+            let mut g = vec![0.0; ne];
+            for (k, (&r, &c)) in jp.rows.iter().zip(&jp.cols).enumerate() {
+                g[c] += lam[r] * jv[k];
+            }
+            g
+        };
+        let hp = m.endpoint_hess_pattern();
+        let mut hv = vec![0.0; hp.nnz()];
+        m.endpoint_hess(&e, &lam, &mut hv).unwrap();
+        let mut hd = vec![vec![0.0; ne]; ne];
+        for (k, (&r, &c)) in hp.rows.iter().zip(&hp.cols).enumerate() {
+            assert!(r >= c);
+            hd[r][c] += hv[k];
+        }
+        for c in 0..ne {
+            let (mut a, mut bb) = (e.clone(), e.clone());
+            a[c] += h;
+            bb[c] -= h;
+            let (ga, gb) = (grad(&a), grad(&bb));
+            for r in c..ne {
+                let fd = (ga[r] - gb[r]) / (2.0 * h);
+                assert!(
+                    close(hd[r][c], fd, 1e-5),
+                    "endpoint H[{r},{c}] {} vs {fd}",
+                    hd[r][c]
+                );
+            }
+        }
+    }
+
+    /// The one-city problem with a quadratic endpoint term, so that the
+    /// endpoint Hessian's affine map is exercised.
+    struct QuadEnd;
+    impl crate::kernel_ad::AdFn for QuadEnd {
+        fn nin(&self) -> usize {
+            7
+        }
+        fn nparam(&self) -> usize {
+            1
+        }
+        fn nout(&self) -> usize {
+            6
+        }
+        fn eval<S: crate::ad::Scalar>(&self, e: &[S], p: &[f64], o: &mut [S]) {
+            o[0] = e[3] - e[0] + e[6] * e[6] * 0.1 + e[6] * e[3] * 0.2;
+            o[1] = e[1];
+            o[2] = e[2];
+            o[3] = e[4];
+            o[4] = e[5];
+            o[5] = e[6] - p[0];
+        }
+    }
+
+    #[test]
+    fn sequenced_model_derivatives_match_finite_differences() {
+        let mut p = one_city();
+        p.endpoint.f = b(QuadEnd, vec![1.0]);
+        let m = SequencedModel::new(&p, &[(0, 0)], Margins::default()).unwrap();
+        assert_eq!(m.num_phases(), 3);
+        assert_eq!(m.phase_kind(1), PhaseKind::Dwell(0));
+        check_derivatives(&m);
+        // A return functional integrates its rate over the dwell phase.
+        let mut r = one_city();
+        r.functionals[0].kind = FunctionalKind::Return(b(Rate, vec![]));
+        let m = SequencedModel::new(&r, &[(0, 0)], Margins::default()).unwrap();
+        assert_eq!(m.phase_dims(1).nint, 1);
+        assert_eq!(m.phase_dims(0).nint, 0);
+        check_derivatives(&m);
+    }
+
+    #[test]
+    fn a_bad_order_is_refused() {
+        let p = one_city();
+        let e = SequencedModel::new(&p, &[(0, 3)], Margins::default()).err();
+        assert!(e.is_some_and(|e| e.0.contains("not a city member")));
+    }
+
+    #[test]
+    fn sequenced_strategy_solves_the_one_city_dwell_and_verifies() {
+        let p = one_city();
+        let opts = SequencedOptions {
+            step: 0.1,
+            ..SequencedOptions::default()
+        };
+        let r = solve_sequenced(&p, &opts).unwrap();
+        let out = &r.outcome;
+        let tf = out.solution.phases.last().unwrap().tf;
+        assert_eq!(r.order, vec![(0, 0)]);
+        assert!(
+            out.report.verified,
+            "stages {:?}, failures {:?}",
+            out.stages,
+            out.report.failures().collect::<Vec<_>>()
+        );
+        // Exact optimum 4; the margins cost a little.
+        assert!((tf - 4.0).abs() < 2e-3, "tf = {tf}");
+        assert!(tf >= 4.0 - 1e-6, "tf = {tf} below the exact optimum");
+        assert!(out.report.functionals[0] >= 1.0 - 1e-6);
+        assert_eq!(out.solution.phases.len(), 3);
+    }
+}

@@ -1,0 +1,140 @@
+//! `tgxc solve` end to end: exit codes, solution files, exact optimum.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn solve(model: &str, data: &str, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let dir = root().join("tests/models/solve");
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(dir.join(model))
+        .arg("--data")
+        .arg(dir.join(data))
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(extra)
+        .output()
+        .expect("run tgxc");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tgxc-solve-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn one_city_dwell_is_solved_verified_and_written() {
+    let out = tmp("one");
+    let (code, _, err) = solve("dwell.tgx", "one.json", &out, &[]);
+    assert_eq!(code, 0, "stderr: {err}");
+    let text = std::fs::read_to_string(out.join("solution.json")).unwrap();
+    // Strict JSON has no NaN or infinity: parsing is the check.
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(v["objective"].is_f64() && v["t0"].is_f64());
+    assert_eq!(v["status"], "optimal");
+    assert_eq!(v["verified"], true);
+    assert_eq!(v["strategy"], "sequenced");
+    assert_eq!(v["order"], serde_json::json!([1]));
+    let tf = v["tf"].as_f64().unwrap();
+    // Exact optimum 4 (the dwell margin costs a little).
+    assert!((tf - 4.0).abs() < 2e-3, "tf = {tf}");
+    assert!(tf >= 4.0 - 1e-6, "tf = {tf} below the exact optimum");
+    let t = v["trajectory"]["t"].as_array().unwrap();
+    assert!(t.len() >= 1000);
+    assert_eq!(
+        v["trajectory"]["states"]["x1"].as_array().unwrap().len(),
+        t.len()
+    );
+    assert_eq!(
+        v["trajectory"]["controls"]["w2"].as_array().unwrap().len(),
+        t.len()
+    );
+    let visits = v["visits"].as_array().unwrap();
+    assert_eq!(visits.len(), 1);
+    let dwell = visits[0]["exit"].as_f64().unwrap() - visits[0]["enter"].as_f64().unwrap();
+    assert!(dwell >= 1.0 - 1e-6, "dwell {dwell}");
+    let f = &v["functionals"][0];
+    assert_eq!(f["holds"], true);
+    assert!(f["value"].as_f64().unwrap() >= 1.0 - 1e-6);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(
+        csv.starts_with("t,x1,x2,w1,w2,"),
+        "{}",
+        &csv[..40.min(csv.len())]
+    );
+    assert_eq!(csv.lines().count(), t.len() + 1);
+    let svg = std::fs::read_to_string(out.join("route.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("<polyline"));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn two_cities_with_both_strategies() {
+    // The direct strategy is slow here: a short time limit must still end
+    // with an honest status and the files written.
+    for (strategy, limit) in [("sequenced", "60"), ("direct", "2")] {
+        let out = tmp(strategy);
+        let (code, _, err) = solve(
+            "dwell.tgx",
+            "two.json",
+            &out,
+            &[
+                "--strategy",
+                strategy,
+                "--step",
+                "0.05",
+                "--time-limit",
+                limit,
+            ],
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap())
+                .unwrap();
+        // 0 when verified, 3 otherwise: the code and the file must agree.
+        assert_eq!(code == 0, v["verified"] == true, "{strategy}: {err}");
+        assert_eq!(v["strategy"], strategy);
+        if strategy == "sequenced" {
+            assert_eq!(code, 0, "{strategy}: {err}");
+            // With |w_i| <= 1 the vehicle moves diagonally at sqrt(2) and
+            // may move during a dwell; the sequenced optimum is 7.5 (a
+            // generous bracket guards against a wrong local answer).
+            let tf = v["tf"].as_f64().unwrap();
+            assert!(tf > 6.5 && tf < 8.0, "tf = {tf}");
+            assert_eq!(v["order"], serde_json::json!([1, 2]));
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
+
+#[test]
+fn a_dwell_longer_than_its_window_is_infeasible_before_solving() {
+    let out = tmp("window");
+    let (code, _, err) = solve("dwell.tgx", "window_too_short.json", &out, &[]);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("infeasible before solving")
+            && err.contains("time window of C[1] is [1, 2.5], only 1.5 long"),
+        "{err}"
+    );
+    assert!(!out.join("solution.json").exists());
+}
+
+#[test]
+fn data_of_the_wrong_shape_is_an_error_naming_the_item() {
+    let out = tmp("shape");
+    let (code, _, err) = solve("dwell.tgx", "bad_shape.json", &out, &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("center"), "{err}");
+    assert!(!out.join("solution.json").exists());
+}
