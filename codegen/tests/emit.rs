@@ -26,6 +26,9 @@ fn snapshots_of_generated_code() {
         "unicycle_camera",
         "fast_tsp_dwell",
         "op_nbd",
+        "cetsp",
+        "ktsp",
+        "dynamic_tsp",
     ] {
         let file = format!("examples/{name}.tgx");
         let m = model(&file);
