@@ -202,7 +202,7 @@ pub fn build_crate(
 ///   `cargo build --offline` work where the workspace builds);
 /// * `src/lib.rs`: the generated module, re-exported;
 /// * `src/main.rs`: `DATA.json [-o DIR] [--step H]` — reads the data,
-///   solves with `tgx_runtime::strategy::solve_direct_seeded`, prints the
+///   solves with `tgx_runtime::strategy::sequenced::solve_sequenced`, prints the
 ///   status and the exact objective and writes `solution.json`,
 ///   `trajectory.csv` and `route.svg` into `DIR` (default `solution`) with
 ///   `tgx_runtime::output::write_all`. Exit code 0 when verified, 3 when
@@ -288,7 +288,7 @@ pub fn main_source(lib: &str, model: &str) -> String {
 //!
 //! Usage: `cargo run --release -- DATA.json [-o DIR] [--step H]`
 //!
-//! Reads the data, solves with tgx-runtime's seeded direct strategy (a mesh
+//! Reads the data, solves with tgx-runtime's sequenced strategy (a mesh
 //! of about one interval per `H` time units, default 0.1), verifies the
 //! result exactly, prints the status and the objective and writes
 //! `solution.json`, `trajectory.csv` and `route.svg` into `DIR` (default
@@ -298,7 +298,7 @@ pub fn main_source(lib: &str, model: &str) -> String {
 use std::process::ExitCode;
 
 use tgx_runtime::output::{{status_str, write_all, RunInfo}};
-use tgx_runtime::strategy::{{solve_direct_seeded, DirectOptions}};
+use tgx_runtime::strategy::sequenced::{{solve_sequenced, SequencedOptions}};
 
 const USAGE: &str = "usage: DATA.json [-o DIR] [--step H]";
 
@@ -339,11 +339,13 @@ fn main() -> ExitCode {{
             return ExitCode::from(1);
         }}
     }};
-    let mut opts = DirectOptions::default();
-    opts.solve.scheme = tgx_runtime::Scheme::Trapezoidal;
+    let opts = SequencedOptions {{
+        step,
+        ..SequencedOptions::default()
+    }};
     let t = std::time::Instant::now();
-    let (outcome, order) = match solve_direct_seeded(&problem, &opts, step, 0.7) {{
-        Ok(r) => r,
+    let (outcome, order) = match solve_sequenced(&problem, &opts) {{
+        Ok(r) => (r.outcome, r.order),
         Err(e) => {{
             eprintln!("error: solve: {{e}}");
             return ExitCode::from(4);
@@ -360,7 +362,7 @@ fn main() -> ExitCode {{
     println!("problem {{}}", problem.name);
     println!("status {{}}", status_str(sol.status));
     println!("objective {{objective}}");
-    if let Some(ph) = sol.phases.first() {{
+    if let Some(ph) = sol.phases.last() {{
         println!("tf {{}}", ph.tf);
     }}
     println!("verified {{}}", report.verified);
@@ -368,7 +370,7 @@ fn main() -> ExitCode {{
         println!("failed {{}}: {{}} not in [{{}}, {{}}]", c.name, c.value, c.lo, c.hi);
     }}
     let info = RunInfo {{
-        strategy: "direct",
+        strategy: "sequenced",
         order: &order,
         wall_s: t.elapsed().as_secs_f64(),
         iterations: outcome.stages.iter().map(|s| s.iterations).sum(),

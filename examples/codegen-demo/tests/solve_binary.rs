@@ -30,15 +30,14 @@ fn generated_binary_solves_and_reports() {
         "{stdout}"
     );
     let verified = stdout.contains("\nverified true");
-    // FIXME(issue 5): the solver does not always verify this problem
-    // today; the exit code must agree with the printed verification.
-    assert_eq!(run.status.code(), Some(if verified { 0 } else { 3 }));
+    assert!(verified, "{stdout}");
+    assert_eq!(run.status.code(), Some(0));
     let objective: f64 = stdout
         .lines()
         .find_map(|l| l.strip_prefix("objective "))
         .and_then(|s| s.trim().parse().ok())
         .expect("objective printed");
-    assert!((1.0 - 1e-6..2.0).contains(&objective), "{objective}");
+    assert!((1.0 - 1e-6..1.0 + 1e-3).contains(&objective), "{objective}");
     let json = std::fs::read_to_string(sol.join("solution.json")).expect("solution.json");
     assert!(
         json.contains(&format!("\"verified\": {verified}")),
