@@ -12,10 +12,10 @@ use std::time::{Duration, Instant};
 
 use clap::ValueEnum;
 use tgx_lang::driver;
-use tgx_runtime::output::{write_all, RunInfo};
+use tgx_runtime::output::{status_str, write_all, RunInfo};
 use tgx_runtime::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions, Outcome};
-use tgx_runtime::tgraph::{FunctionalKind, Problem};
+use tgx_runtime::tgraph::{FunctionalKind, Hints, Problem};
 use tgx_runtime::{Scheme, Status};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -57,8 +57,7 @@ fn eprint(msg: impl std::fmt::Display) {
 }
 
 /// Problems that can be declared infeasible before solving, with the reason.
-fn presolve_diagnosis(p: &Problem) -> Option<String> {
-    let hints = tgx_runtime::strategy::guess::infer_hints(p).ok()?;
+fn presolve_diagnosis(p: &Problem, hints: &Hints) -> Option<String> {
     for (f, lb) in p.functionals.iter().zip(&hints.lower_bounds) {
         let (Some(lb), FunctionalKind::TimeOnTask) = (lb, &f.kind) else {
             continue;
@@ -86,17 +85,6 @@ fn presolve_diagnosis(p: &Problem) -> Option<String> {
     None
 }
 
-fn status_word(s: Status) -> &'static str {
-    match s {
-        Status::Optimal => "optimal",
-        Status::Acceptable => "acceptable",
-        Status::LocallyInfeasible => "infeasible",
-        Status::IterationLimit => "iteration limit",
-        Status::TimeLimit => "time limit",
-        Status::NumericalFailure => "numerical failure",
-    }
-}
-
 pub fn run(a: &Args) -> ExitCode {
     let checked = driver::check_files(a.file, Some(a.data));
     let text = checked.render();
@@ -121,11 +109,11 @@ pub fn run(a: &Args) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    if let Some(why) = presolve_diagnosis(&problem) {
+    let hints = tgx_runtime::strategy::guess::infer_hints(&problem).ok();
+    if let Some(why) = hints.as_ref().and_then(|h| presolve_diagnosis(&problem, h)) {
         eprint(format!("infeasible before solving: {why}"));
         return ExitCode::from(3);
     }
-    let hints = tgx_runtime::strategy::guess::infer_hints(&problem).ok();
     let has_geometry = hints.as_ref().is_some_and(|h| h.position.is_some());
     let strategy = match a.strategy {
         Strategy::Auto if has_geometry => Strategy::Sequenced,
@@ -189,7 +177,7 @@ pub fn run(a: &Args) -> ExitCode {
         None => None,
         Some(f) if !matches!(sol.status, Status::Optimal | Status::Acceptable) => Some(format!(
             "the solver stopped with status {}; {f}",
-            status_word(sol.status)
+            status_str(sol.status)
         )),
         Some(f) => Some(f),
     };

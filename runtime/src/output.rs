@@ -1304,6 +1304,7 @@ mod tests {
     use crate::ad::Scalar;
     use crate::kernel_ad::{AdFn, AdKernel};
     use crate::model::Pattern;
+    use crate::strategy::tests::var;
     use crate::tgraph::*;
     use crate::verify::{verify, Tolerances};
     use crate::{PhaseSolution, Residuals, Scheme};
@@ -1367,14 +1368,6 @@ mod tests {
             o[3] = e[6] * 2.0 - 1.8;
             o[4] = e[8] - p[0];
             o[5] = S::cst(2.0) - e[7];
-        }
-    }
-
-    fn var(name: &str, lo: f64, hi: f64) -> Var {
-        Var {
-            name: name.into(),
-            lo,
-            hi,
         }
     }
 

@@ -80,6 +80,30 @@ pub enum StrategyError {
     Verify(#[from] EvalError),
 }
 
+/// One stage of a strategy: solve `model`, verify the solution exactly
+/// against `problem`, and summarise both (`width` is the smoothing width,
+/// 0 for unsmoothed models).
+pub(crate) fn solve_stage(
+    problem: &Problem,
+    model: &dyn crate::Model,
+    so: &SolveOptions,
+    tol: &Tolerances,
+    width: f64,
+) -> Result<(Solution, Report, Stage), StrategyError> {
+    let sol = solve(model, so)?;
+    let report = verify(problem, &SolutionTrajectory { solution: &sol }, tol)?;
+    let stage = Stage {
+        width,
+        status: sol.status,
+        iterations: sol.iterations,
+        objective: sol.objective,
+        exact_objective: report.objective,
+        verified: report.verified,
+        wall: sol.wall,
+    };
+    Ok((sol, report, stage))
+}
+
 /// Solves `problem` with the direct strategy.
 ///
 /// Returns the last stage's solution; `report.verified` says whether it
@@ -103,21 +127,8 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
             so.times_guess = None;
             so.statics_guess = None;
         }
-        let sol = solve(&model, &so)?;
-        let report = verify(
-            problem,
-            &SolutionTrajectory { solution: &sol },
-            &opts.verify,
-        )?;
-        stages.push(Stage {
-            width,
-            status: sol.status,
-            iterations: sol.iterations,
-            objective: sol.objective,
-            exact_objective: report.objective,
-            verified: report.verified,
-            wall: sol.wall,
-        });
+        let (sol, report, stage) = solve_stage(problem, &model, &so, &opts.verify, width)?;
+        stages.push(stage);
         let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
         let done = correcting && report.verified;
         // Next correction: find the shift `s` at which the smoothing's

@@ -31,11 +31,11 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use super::direct::Unsupported;
-use super::{guess, Outcome, Stage, StrategyError};
+use super::{guess, solve_stage, Outcome, StrategyError};
 use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
 use crate::tgraph::{Bound, FunctionalKind, Problem, SetRole};
-use crate::verify::{verify, Report, SolutionTrajectory, Tolerances};
-use crate::{solve, Guess, Mesh, Scheme, Solution, SolveOptions, Status};
+use crate::verify::{Report, Tolerances};
+use crate::{Guess, Mesh, Scheme, Solution, SolveOptions, Status};
 
 fn lower(r: usize, c: usize) -> (usize, usize) {
     if r >= c {
@@ -845,21 +845,8 @@ pub fn solve_sequenced(
             let left = limit.saturating_sub(start.elapsed());
             so.time_limit = Some(so.time_limit.map_or(left, |l| l.min(left)));
         }
-        let sol = solve(&model, &so)?;
-        let report = verify(
-            problem,
-            &SolutionTrajectory { solution: &sol },
-            &opts.verify,
-        )?;
-        stages.push(Stage {
-            width: 0.0,
-            status: sol.status,
-            iterations: sol.iterations,
-            objective: sol.objective,
-            exact_objective: report.objective,
-            verified: report.verified,
-            wall: sol.wall,
-        });
+        let (sol, report, stage) = solve_stage(problem, &model, &so, &opts.verify, 0.0)?;
+        stages.push(stage);
         if so.verbose {
             eprintln!(
                 "sequenced attempt {attempt}: {:?}, objective {:.9}, verified {}, margins {:?}",
