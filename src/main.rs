@@ -76,7 +76,7 @@ enum Command {
         /// Mesh step in time units (about one collocation interval per step).
         #[arg(long)]
         step: Option<f64>,
-        /// Collocation scheme (default: hermite-simpson for sequenced,
+        /// Collocation scheme (default: piecewise-constant for sequenced,
         /// trapezoidal for direct).
         #[arg(long, value_enum)]
         scheme: Option<solve::SchemeArg>,

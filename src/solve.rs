@@ -33,6 +33,20 @@ pub enum Strategy {
 pub enum SchemeArg {
     Trapezoidal,
     HermiteSimpson,
+    /// Zero-order-hold controls (one per mesh interval): bang-bang controls
+    /// keep their bounds between the nodes.
+    #[value(alias = "zoh")]
+    PiecewiseConstant,
+}
+
+impl SchemeArg {
+    fn scheme(self) -> Scheme {
+        match self {
+            SchemeArg::Trapezoidal => Scheme::Trapezoidal,
+            SchemeArg::HermiteSimpson => Scheme::HermiteSimpson,
+            SchemeArg::PiecewiseConstant => Scheme::PiecewiseConstant,
+        }
+    }
 }
 
 /// Options of `tgxc solve`.
@@ -141,8 +155,8 @@ pub fn run(a: &Args) -> ExitCode {
                 ..SequencedOptions::default()
             };
             o.solve.verbose = a.log;
-            if a.scheme == Some(SchemeArg::Trapezoidal) {
-                o.solve.scheme = Scheme::Trapezoidal;
+            if let Some(sch) = a.scheme {
+                o.solve.scheme = sch.scheme();
             }
             solve_sequenced(&problem, &o)
                 .map(|r| (r.outcome, r.order))
@@ -151,10 +165,7 @@ pub fn run(a: &Args) -> ExitCode {
         Strategy::Direct => {
             let mut o = DirectOptions::default();
             o.solve.verbose = a.log;
-            o.solve.scheme = match a.scheme {
-                Some(SchemeArg::HermiteSimpson) => Scheme::HermiteSimpson,
-                _ => Scheme::Trapezoidal,
-            };
+            o.solve.scheme = a.scheme.map_or(Scheme::Trapezoidal, SchemeArg::scheme);
             o.solve.time_limit = time_limit;
             solve_direct_seeded(&problem, &o, step, 0.7).map_err(|e| e.to_string())
         }

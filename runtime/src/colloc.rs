@@ -19,8 +19,6 @@ pub(crate) struct Defect {
 pub(crate) struct Grid {
     /// Node positions in `[0, 1]`.
     pub tau: Vec<f64>,
-    /// Whether a node carries control variables.
-    pub has_u: Vec<bool>,
     /// Whether the continuous function is evaluated at a node (collocation,
     /// path constraints, quadrature).
     pub eval: Vec<bool>,
@@ -29,6 +27,16 @@ pub(crate) struct Grid {
     pub quad: Vec<(usize, f64)>,
     /// Node at which each mesh interval starts, plus the last node.
     pub interval_nodes: Vec<usize>,
+    /// Per node: the state slot it reads. Nodes of one slot share their
+    /// state variables (piecewise-constant controls evaluate the dynamics at
+    /// both ends of an interval with that interval's control, so the node
+    /// closing interval `i` and the node opening interval `i + 1` are two
+    /// evaluation points of one state).
+    pub x_slot: Vec<usize>,
+    /// Per node: the control slot it reads (`usize::MAX` without control).
+    pub u_slot: Vec<usize>,
+    pub n_xslots: usize,
+    pub n_uslots: usize,
 }
 
 /// Legendre polynomial `P_n(x)` and its derivative.
@@ -179,6 +187,23 @@ pub(crate) fn grid(scheme: Scheme, intervals: &[f64]) -> Grid {
             }
             interval_nodes.push(2 * n);
         }
+        Scheme::PiecewiseConstant => {
+            // Interval i: node 2i = (x_i, u_i), node 2i+1 = (x_{i+1}, u_i).
+            for (i, &s) in intervals.iter().enumerate() {
+                let (a, b) = (2 * i, 2 * i + 1);
+                interval_nodes.push(a);
+                tau.push(t);
+                t += s;
+                tau.push(t);
+                defects.push(Defect {
+                    a: vec![(a, -1.0), (b, 1.0)],
+                    b: vec![(a, 0.5 * s), (b, 0.5 * s)],
+                });
+                quad.push((a, 0.5 * s));
+                quad.push((b, 0.5 * s));
+            }
+            interval_nodes.push(2 * n - 1);
+        }
         Scheme::Radau { degree } => {
             let k = degree.max(1);
             let (r, w) = lgr(k);
@@ -227,13 +252,29 @@ pub(crate) fn grid(scheme: Scheme, intervals: &[f64]) -> Grid {
         has_u[nn - 1] = false;
         eval[nn - 1] = false;
     }
+    let (x_slot, u_slot, n_xslots, n_uslots) = if scheme == Scheme::PiecewiseConstant {
+        (
+            (0..nn).map(|j| j.div_ceil(2)).collect(),
+            (0..nn).map(|j| j / 2).collect(),
+            n + 1,
+            n,
+        )
+    } else {
+        let u_slot = (0..nn)
+            .map(|j| if has_u[j] { j } else { usize::MAX })
+            .collect();
+        ((0..nn).collect(), u_slot, nn, nn)
+    };
     Grid {
         tau,
-        has_u,
         eval,
         defects,
         quad,
         interval_nodes,
+        x_slot,
+        u_slot,
+        n_xslots,
+        n_uslots,
     }
 }
 
@@ -270,7 +311,13 @@ pub(crate) fn interpolate(ps: &PhaseSolution, t: f64) -> (Vec<f64>, Vec<f64>) {
     while k + 2 < iv.len() && ps.t[iv[k + 1]] <= t {
         k += 1;
     }
-    let (a, b) = (iv[k], iv[k + 1]);
+    let a = iv[k];
+    // Piecewise-constant controls: interval `k` is the node pair (2k, 2k+1).
+    let b = if ps.scheme == Scheme::PiecewiseConstant {
+        (a + 1).min(nn - 1)
+    } else {
+        iv[k + 1]
+    };
     let mut x = vec![0.0; nx];
     let mut u = vec![0.0; nu];
     let (ta, tb) = (ps.t[a], ps.t[b]);
@@ -296,6 +343,19 @@ pub(crate) fn interpolate(ps: &PhaseSolution, t: f64) -> (Vec<f64>, Vec<f64>) {
             for i in 0..nu {
                 u[i] = (1.0 - th) * ps.u[a][i] + th * ps.u[b][i];
             }
+        }
+        Scheme::PiecewiseConstant => {
+            // x' linear between f(x_a, u_a) and f(x_b, u_a); u constant.
+            let dt = t - ta;
+            for i in 0..nx {
+                x[i] = match (ps.xdot.get(a), ps.xdot.get(b)) {
+                    (Some(fa), Some(fb)) if fa.len() == nx && fb.len() == nx => {
+                        ps.x[a][i] + fa[i] * dt + (fb[i] - fa[i]) * dt * dt / (2.0 * h)
+                    }
+                    _ => ps.x[a][i] + (ps.x[b][i] - ps.x[a][i]) * dt / h,
+                };
+            }
+            u.copy_from_slice(&ps.u[a]);
         }
         Scheme::HermiteSimpson => {
             let s = (t - ta) / h;

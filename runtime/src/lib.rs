@@ -86,6 +86,17 @@ pub enum Scheme {
     Radau {
         degree: usize,
     },
+    /// Piecewise-constant (zero-order hold) controls: one control per mesh
+    /// interval, the state defect `x_{i+1} − x_i = h/2 (f(x_i, u_i) +
+    /// f(x_{i+1}, u_i))` and path constraints at both ends of every interval
+    /// with that interval's control. Exact for dynamics linear in the states
+    /// with constant input (integrators, the double integrator), and a bound
+    /// `|u| ≤ umax` or a convex bound on states that are linear in time
+    /// inside an interval holds between the nodes, not only at them — the
+    /// scheme for bang-bang controls (SOLVING.md §4). Interpolation: `u`
+    /// constant on `[t_i, t_{i+1})`, `x` quadratic with `x'` linear between
+    /// the two end evaluations.
+    PiecewiseConstant,
 }
 
 /// A mesh for one phase: interval lengths as fractions of the phase.
@@ -191,6 +202,22 @@ pub struct SolveOptions {
     pub statics_guess: Option<Vec<f64>>,
     /// Variable scaling. Default [`Scaling::Auto`].
     pub scaling: Scaling,
+    /// Step acceptance. Default [`LineSearch::Filter`].
+    pub line_search: LineSearch,
+}
+
+/// How the SQP accepts a step along the QP direction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LineSearch {
+    /// Filter line search (Fletcher–Leyffer, in the form of Wächter &
+    /// Biegler's IPOPT): a trial point is accepted when it improves the
+    /// objective or the constraint violation enough and is not dominated by
+    /// an earlier point; a second-order correction is tried after a
+    /// rejected full step.
+    #[default]
+    Filter,
+    /// Backtracking on the l1 merit `f + ν‖c‖₁` with an increasing penalty.
+    Merit,
 }
 
 impl Default for SolveOptions {
@@ -208,6 +235,7 @@ impl Default for SolveOptions {
             times_guess: None,
             statics_guess: None,
             scaling: Scaling::Auto,
+            line_search: LineSearch::default(),
         }
     }
 }

@@ -381,7 +381,7 @@ impl<'m> Nlp<'m> {
             for g in 0..pl.grid.defects.len() {
                 for r in 0..nx {
                     let row = pl.defect_row0 + g * nx + r;
-                    rcon[row] = 1.0 / nlp.lay.dvar[pl.node_off[0] + r];
+                    rcon[row] = 1.0 / nlp.lay.dvar[pl.x_off[0] + r];
                     kind_defect[row] = true;
                 }
             }
@@ -442,7 +442,7 @@ impl<'m> Nlp<'m> {
                 }
                 let mut gid = Vec::with_capacity(m);
                 for i in 0..nx + nu {
-                    gid.push(pl.node_off[j] + i);
+                    gid.push(pl.var(j, i));
                 }
                 for i in 0..np {
                     gid.push(lay.p_off + i);
@@ -560,8 +560,7 @@ impl<'m> Nlp<'m> {
                 if !pl.grid.eval[j] {
                     continue;
                 }
-                let off = pl.node_off[j];
-                pc.v[..nx + nu].copy_from_slice(&z[off..off + nx + nu]);
+                pl.load(j, z, &mut pc.v);
                 pc.v[nx + nu..nx + nu + np]
                     .copy_from_slice(&z[self.lay.p_off..self.lay.p_off + np]);
                 pc.v[nx + nu + np] = t0 + (tf - t0) * pl.grid.tau[j];
@@ -672,7 +671,7 @@ impl<'m> Nlp<'m> {
                 for r in 0..nx {
                     let mut s = 0.0;
                     for &(j, a) in &def.a {
-                        s += a * z[pl.node_off[j] + r];
+                        s += a * z[pl.x_off[j] + r];
                     }
                     for &(j, b) in &def.b {
                         s -= h * b * pc.c[j * nc + r];
@@ -720,7 +719,7 @@ impl<'m> Nlp<'m> {
             let h = z[pl.tf] - z[pl.t0];
             let emit_v = |emit: &mut F, j: usize, vc: usize, row: usize, val: f64| {
                 if vc < nx + nu {
-                    emit(row, pl.node_off[j] + vc, val);
+                    emit(row, pl.var(j, vc), val);
                 } else if vc < nx + nu + np {
                     emit(row, p_off + vc - nx - nu, val);
                 } else {
@@ -733,7 +732,7 @@ impl<'m> Nlp<'m> {
                 let r0 = pl.defect_row0 + g * nx;
                 for r in 0..nx {
                     for &(j, a) in &def.a {
-                        emit(r0 + r, pl.node_off[j] + r, a);
+                        emit(r0 + r, pl.x_off[j] + r, a);
                     }
                 }
                 for &(j, b) in &def.b {
@@ -874,8 +873,7 @@ impl<'m> Nlp<'m> {
                         let pr = pl.path_row[j];
                         pc.lam[nx..nx + d.npath].copy_from_slice(&self.w[pr..pr + d.npath]);
                     }
-                    let off = pl.node_off[j];
-                    pc.v[..nx + nu].copy_from_slice(&z[off..off + nx + nu]);
+                    pl.load(j, z, &mut pc.v);
                     pc.v[nx + nu..nx + nu + np]
                         .copy_from_slice(&z[self.lay.p_off..self.lay.p_off + np]);
                     pc.v[nx + nu + np] = t0 + h * tau;
@@ -965,7 +963,29 @@ impl<'m> Nlp<'m> {
                         b[ia * dd + ib] = sa * self.lay.dvar[el.gid[bb]] * mm[a * m + bb];
                     }
                 }
-                if self.convexify && make_psd(b, dd, &mut chol) {
+                if self.convexify && el.node.is_some() {
+                    // A node's block couples its states and controls with the
+                    // phase's t0 and tf through h·f(v) — bilinear, hence
+                    // indefinite. Projecting that block onto the PSD cone
+                    // adds positive curvature to t0/tf at every node, which
+                    // summed over the mesh freezes the phase duration. Drop
+                    // the time rows and columns instead (the defects'
+                    // Jacobian still moves the times) and project the rest.
+                    let timed = comp.iter().any(|&a| a >= m - 2);
+                    if timed && make_psd(&mut b.to_vec(), dd, &mut chol) {
+                        for (ia, &a) in comp.iter().enumerate() {
+                            if a >= m - 2 {
+                                for ib in 0..dd {
+                                    b[ia * dd + ib] = 0.0;
+                                    b[ib * dd + ia] = 0.0;
+                                }
+                            }
+                        }
+                    }
+                    if make_psd(b, dd, &mut chol) {
+                        stats.projected += 1;
+                    }
+                } else if self.convexify && make_psd(b, dd, &mut chol) {
                     stats.projected += 1;
                 }
                 let mut s = 0;

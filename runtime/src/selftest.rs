@@ -247,6 +247,7 @@ fn min_time_double_integrator_reaches_tf_2() {
         Scheme::Trapezoidal,
         Scheme::HermiteSimpson,
         Scheme::Radau { degree: 3 },
+        Scheme::PiecewiseConstant,
     ] {
         let sol = solve(&MinTime { nan: false }, &opts(scheme, 20)).expect("solve");
         assert!(
@@ -267,6 +268,46 @@ fn min_time_double_integrator_reaches_tf_2() {
     }
 }
 
+/// Zero-order hold is exact for the double integrator: with an even number
+/// of intervals the bang-bang optimum `u = +1, −1` is representable, so
+/// `tf = 2` to solver precision, `|u| <= 1` holds everywhere between the
+/// nodes (the interpolant is constant per interval), and the interpolated
+/// states are the exact integral of the interpolated controls.
+#[test]
+fn piecewise_constant_double_integrator_is_exact_between_nodes() {
+    let sol = solve(
+        &MinTime { nan: false },
+        &opts(Scheme::PiecewiseConstant, 16),
+    )
+    .expect("solve");
+    assert_eq!(sol.status, Status::Optimal, "{:?}", sol.status);
+    assert!((sol.objective - 2.0).abs() < 1e-7, "tf = {}", sol.objective);
+    let ph = &sol.phases[0];
+    // One control per interval: 16 intervals, nodes (x_i, u_i), (x_{i+1}, u_i).
+    assert_eq!(ph.t.len(), 32);
+    let (t0, tf) = (ph.t0, ph.tf);
+    let (mut pos, mut vel) = (0.0f64, 0.0f64);
+    let n = 4000;
+    let dt = (tf - t0) / n as f64;
+    let mut worst = 0.0f64;
+    let mut umax = 0.0f64;
+    for k in 0..n {
+        let tm = t0 + (k as f64 + 0.5) * dt;
+        let (_, u) = ph.interpolate(tm);
+        umax = umax.max(u[0].abs());
+        // Exact step for a constant control over dt.
+        pos += vel * dt + 0.5 * u[0] * dt * dt;
+        vel += u[0] * dt;
+        let (x, _) = ph.interpolate(t0 + (k + 1) as f64 * dt);
+        worst = worst.max((x[0] - pos).abs()).max((x[1] - vel).abs());
+    }
+    assert!(umax <= 1.0 + 1e-9, "|u| reaches {umax} between nodes");
+    assert!(
+        worst < 1e-6,
+        "integrated controls differ from states by {worst}"
+    );
+}
+
 #[test]
 fn lq_matches_riccati_value() {
     let exact = 0.5 * 1.0f64.tanh();
@@ -274,6 +315,7 @@ fn lq_matches_riccati_value() {
         (Scheme::Trapezoidal, 50, 1e-3),
         (Scheme::HermiteSimpson, 20, 1e-6),
         (Scheme::Radau { degree: 4 }, 5, 1e-8),
+        (Scheme::PiecewiseConstant, 100, 1e-3),
     ] {
         let sol = solve(&Lq { terminal: false }, &opts(scheme, n)).expect("solve");
         assert_eq!(sol.status, Status::Optimal, "{scheme:?}");

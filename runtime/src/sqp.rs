@@ -16,7 +16,10 @@ use crate::nlp::Nlp;
 use crate::qp::{Qp, QpData, QpRows};
 use crate::sparse::{a_mul_add, at_mul_add, quad_upper};
 use crate::transcribe::{initial_point, layout};
-use crate::{colloc, PhaseSolution, Residuals, Scheme, Solution, SolveError, SolveOptions, Status};
+use crate::{
+    colloc, LineSearch, PhaseSolution, Residuals, Scheme, Solution, SolveError, SolveOptions,
+    Status,
+};
 
 const ETA: f64 = 1e-4;
 const REG_MIN: f64 = 1e-9;
@@ -25,6 +28,57 @@ const REG_MIN: f64 = 1e-9;
 /// validation set: 1 and 10 give the same iteration counts, 1 fewer QP
 /// iterations on Goddard.
 const AL_RHO: f64 = 1.0;
+
+/// The filter of [`LineSearch::Filter`]: pairs `(θ, f)` of constraint
+/// violation and scaled objective that later trial points must improve on
+/// (constants as in IPOPT: γθ = γf = 1e-5, switching δ = 1, sθ = 1.1,
+/// sf = 2.3).
+struct Filter {
+    pairs: Vec<(f64, f64)>,
+    theta_max: f64,
+    theta_min: f64,
+}
+
+const GAMMA_THETA: f64 = 1e-5;
+const GAMMA_F: f64 = 1e-5;
+
+impl Filter {
+    fn new(theta0: f64) -> Filter {
+        Filter {
+            pairs: Vec::new(),
+            theta_max: 10.0 * theta0.max(1.0),
+            theta_min: 1e-4 * theta0.max(1.0),
+        }
+    }
+
+    /// Whether the trial `(th, ft)` is acceptable from `(theta, f)` along a
+    /// step of length `alpha` with directional derivative `gdx` of the
+    /// objective; the second value says whether it is an `f`-type step
+    /// (which does not augment the filter).
+    fn accept(&self, theta: f64, f: f64, th: f64, ft: f64, alpha: f64, gdx: f64) -> (bool, bool) {
+        if !(th.is_finite() && ft.is_finite()) || th > self.theta_max {
+            return (false, false);
+        }
+        if self.pairs.iter().any(|&(tf, ff)| th >= tf && ft >= ff) {
+            return (false, false);
+        }
+        let switching = gdx < 0.0 && (alpha * -gdx).powf(2.3) > theta.powf(1.1);
+        if switching && theta <= self.theta_min {
+            let tol = 1e-13 * f.abs().max(1.0);
+            return (ft <= f + ETA * alpha * gdx + tol, true);
+        }
+        (
+            th <= (1.0 - GAMMA_THETA) * theta || ft <= f - GAMMA_F * theta,
+            false,
+        )
+    }
+
+    fn augment(&mut self, theta: f64, f: f64) {
+        let (t, g) = ((1.0 - GAMMA_THETA) * theta, f - GAMMA_F * theta);
+        self.pairs.retain(|&(tf, ff)| !(tf >= t && ff >= g));
+        self.pairs.push((t, g));
+    }
+}
 
 struct Bounds {
     vlo: Vec<f64>,
@@ -215,6 +269,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut c0 = vec![0.0; m];
     let mut penalty: f64 = 0.0;
     let mut rho: f64 = 100.0;
+    let use_filter = opts.line_search == LineSearch::Filter;
+    let mut filter = Filter::new(viol1(&nlp.c, &bd.clo, &bd.chi));
     let mut iter = 0usize;
     let mut qp_total = 0usize;
     let mut last_alpha = 0.0;
@@ -466,14 +522,27 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         };
         let mut last_err: Option<SolveError> = None;
         let tol_phi = 1e-13 * phi0.abs().max(1.0);
+        // The filter judges ordinary steps; restoration keeps the merit of
+        // the violation.
+        let filtered = use_filter && !restoration;
+        let f_cur = nlp.f;
+        let gdx_f = dot(&nlp.grad, &dx);
+        let mut f_type = false;
         while alpha >= 1e-10 {
             for j in 0..n {
                 zt[j] = (z[j] + alpha * dx[j]).clamp(bd.vlo[j], bd.vhi[j]);
             }
             unscale(&zt, &d, &mut ztu);
             match trial_merit(&mut nlp, &ztu, &bd, nu, obj) {
-                Ok((phi, _)) => {
-                    if phi <= phi0 - ETA * alpha * pred + tol_phi {
+                Ok((phi, th)) => {
+                    let ok = if filtered {
+                        let (ok, ft) = filter.accept(v0, f_cur, th, nlp.f, alpha, gdx_f);
+                        f_type = ft;
+                        ok
+                    } else {
+                        phi <= phi0 - ETA * alpha * pred + tol_phi
+                    };
+                    if ok {
                         accepted = true;
                         break;
                     }
@@ -509,9 +578,17 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                                         zt[j] = (z[j] + sq.dx[j]).clamp(bd.vlo[j], bd.vhi[j]);
                                     }
                                     unscale(&zt, &d, &mut ztu);
-                                    if let Ok((phi, _)) = trial_merit(&mut nlp, &ztu, &bd, nu, obj)
+                                    if let Ok((phi, th)) = trial_merit(&mut nlp, &ztu, &bd, nu, obj)
                                     {
-                                        if phi <= phi0 - ETA * pred + tol_phi {
+                                        let ok = if filtered {
+                                            let (ok, ft) =
+                                                filter.accept(v0, f_cur, th, nlp.f, 1.0, gdx_f);
+                                            f_type = ft;
+                                            ok
+                                        } else {
+                                            phi <= phi0 - ETA * pred + tol_phi
+                                        };
+                                        if ok {
                                             accepted = true;
                                             tag = 's';
                                             break;
@@ -572,6 +649,9 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             continue;
         }
         stuck = 0;
+        if filtered && !f_type {
+            filter.augment(v0, f_cur);
+        }
         // ---- accept ------------------------------------------------------------
         z.copy_from_slice(&zt);
         zu.copy_from_slice(&ztu);
@@ -583,6 +663,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             let v = viol1(&nlp.c, &bd.clo, &bd.chi);
             if v <= 0.9 * resto_start_viol || v <= opts.tol || resto_steps >= 50 {
                 restoration = false;
+                filter = Filter::new(v);
                 lam.iter_mut().for_each(|v| *v = 0.0);
                 mu.iter_mut().for_each(|v| *v = 0.0);
                 penalty = 0.0;
@@ -665,12 +746,12 @@ fn build_solution(
         let nn = pl.nnodes();
         let t: Vec<f64> = pl.grid.tau.iter().map(|tau| t0 + (tf - t0) * tau).collect();
         let x: Vec<Vec<f64>> = (0..nn)
-            .map(|j| zu[pl.node_off[j]..pl.node_off[j] + nx].to_vec())
+            .map(|j| zu[pl.x_off[j]..pl.x_off[j] + nx].to_vec())
             .collect();
         let mut u: Vec<Vec<f64>> = (0..nn)
             .map(|j| {
-                if pl.grid.has_u[j] {
-                    zu[pl.node_off[j] + nx..pl.node_off[j] + nx + nu].to_vec()
+                if pl.u_off[j] != usize::MAX {
+                    zu[pl.u_off[j]..pl.u_off[j] + nu].to_vec()
                 } else {
                     vec![0.0; nu]
                 }

@@ -15,8 +15,12 @@ pub(crate) struct PhaseLayout {
     pub dims: PhaseDims,
     pub bounds: PhaseBounds,
     pub grid: Grid,
-    /// Global index of `x` at each node; `u` follows when the node has one.
-    pub node_off: Vec<usize>,
+    /// Global index of the first state of each node (nodes of one state
+    /// slot share it).
+    pub x_off: Vec<usize>,
+    /// Global index of the first control of each node (`usize::MAX` for a
+    /// node without control).
+    pub u_off: Vec<usize>,
     pub t0: usize,
     pub tf: usize,
     /// First integral variable.
@@ -36,6 +40,25 @@ pub(crate) struct PhaseLayout {
 impl PhaseLayout {
     pub fn nnodes(&self) -> usize {
         self.grid.tau.len()
+    }
+
+    /// Global variable of node `j`'s local input `c < nx + nu`.
+    pub fn var(&self, j: usize, c: usize) -> usize {
+        let nx = self.dims.nx;
+        if c < nx {
+            self.x_off[j] + c
+        } else {
+            self.u_off[j] + c - nx
+        }
+    }
+
+    /// Copies node `j`'s states and controls from `z` into `v[..nx + nu]`.
+    pub fn load(&self, j: usize, z: &[f64], v: &mut [f64]) {
+        let (nx, nu) = (self.dims.nx, self.dims.nu);
+        v[..nx].copy_from_slice(&z[self.x_off[j]..self.x_off[j] + nx]);
+        if self.u_off[j] != usize::MAX {
+            v[nx..nx + nu].copy_from_slice(&z[self.u_off[j]..self.u_off[j] + nu]);
+        }
     }
 }
 
@@ -175,25 +198,38 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
         }
         let grid = colloc::grid(opts.scheme, &mesh_for(opts, k)?);
         let nn = grid.tau.len();
-        let mut node_off = Vec::with_capacity(nn);
-        for j in 0..nn {
-            node_off.push(var_lo.len());
-            for i in 0..nx {
-                let mut lo = b.x_lo[i];
-                let mut hi = b.x_hi[i];
-                if j == 0 {
-                    lo = lo.max(b.x0_lo[i]);
-                    hi = hi.min(b.x0_hi[i]);
-                }
-                if j == nn - 1 {
-                    lo = lo.max(b.xf_lo[i]);
-                    hi = hi.min(b.xf_hi[i]);
-                }
-                var_lo.push(lo);
-                var_hi.push(hi);
-                dvar.push(xs[i]);
+        // Variables slot by slot, each state slot followed by the control
+        // slot of the same index (banded KKT).
+        let mut xs_off = vec![0; grid.n_xslots];
+        let mut us_off = vec![usize::MAX; grid.n_uslots];
+        let last_x = grid.n_xslots - 1;
+        let mut u_used = vec![false; grid.n_uslots];
+        for &sl in &grid.u_slot {
+            if let Some(f) = u_used.get_mut(sl) {
+                *f = true;
             }
-            if grid.has_u[j] {
+        }
+        for sl in 0..grid.n_xslots.max(grid.n_uslots) {
+            if sl < grid.n_xslots {
+                xs_off[sl] = var_lo.len();
+                for i in 0..nx {
+                    let mut lo = b.x_lo[i];
+                    let mut hi = b.x_hi[i];
+                    if sl == 0 {
+                        lo = lo.max(b.x0_lo[i]);
+                        hi = hi.min(b.x0_hi[i]);
+                    }
+                    if sl == last_x {
+                        lo = lo.max(b.xf_lo[i]);
+                        hi = hi.min(b.xf_hi[i]);
+                    }
+                    var_lo.push(lo);
+                    var_hi.push(hi);
+                    dvar.push(xs[i]);
+                }
+            }
+            if u_used.get(sl) == Some(&true) {
+                us_off[sl] = var_lo.len();
                 for i in 0..nu {
                     var_lo.push(b.u_lo[i]);
                     var_hi.push(b.u_hi[i]);
@@ -201,6 +237,12 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
                 }
             }
         }
+        let x_off: Vec<usize> = grid.x_slot.iter().map(|&sl| xs_off[sl]).collect();
+        let u_off: Vec<usize> = grid
+            .u_slot
+            .iter()
+            .map(|&sl| us_off.get(sl).copied().unwrap_or(usize::MAX))
+            .collect();
         let t0 = var_lo.len();
         var_lo.push(b.t0.0);
         var_hi.push(b.t0.1);
@@ -257,7 +299,8 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
             dims,
             bounds: b,
             grid,
-            node_off,
+            x_off,
+            u_off,
             t0,
             tf,
             q_off,
@@ -299,9 +342,9 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
         let nx = ph.dims.nx;
         let last = ph.nnodes() - 1;
         e_map.push(ph.t0);
-        e_map.extend((0..nx).map(|i| ph.node_off[0] + i));
+        e_map.extend((0..nx).map(|i| ph.x_off[0] + i));
         e_map.push(ph.tf);
-        e_map.extend((0..nx).map(|i| ph.node_off[last] + i));
+        e_map.extend((0..nx).map(|i| ph.x_off[last] + i));
         e_map.extend((0..ph.dims.nint).map(|i| ph.q_off + i));
     }
     e_map.extend((0..np).map(|i| p_off + i));
@@ -403,9 +446,21 @@ pub(crate) fn initial_point(lay: &Layout, opts: &SolveOptions) -> Result<Vec<f64
         let xf: Vec<f64> = (0..nx)
             .map(|i| end_guess(b.xf_lo[i], b.xf_hi[i], b.x_lo[i], b.x_hi[i]))
             .collect();
-        for (j, &tau) in ph.grid.tau.iter().enumerate() {
+        // One guess per variable slot: states at their node time, controls
+        // at the mean time of the nodes sharing them (the interval middle
+        // for piecewise-constant controls).
+        let nn = ph.nnodes();
+        let mut u_tau: Vec<(f64, usize)> = vec![(0.0, 0); ph.grid.n_uslots];
+        for j in 0..nn {
+            if let Some(e) = u_tau.get_mut(ph.grid.u_slot[j]) {
+                e.0 += ph.grid.tau[j];
+                e.1 += 1;
+            }
+        }
+        let mut x_done = vec![false; ph.grid.n_xslots];
+        let mut u_done = vec![false; ph.grid.n_uslots];
+        let guess_at = |tau: f64| -> Result<(Vec<f64>, Vec<f64>), SolveError> {
             let t = t0 + (tf - t0) * tau;
-            let off = ph.node_off[j];
             let (xg, ug): (Vec<f64>, Vec<f64>) = match &opts.guess {
                 Guess::Linear => (
                     (0..nx).map(|i| (1.0 - tau) * x0[i] + tau * xf[i]).collect(),
@@ -433,9 +488,22 @@ pub(crate) fn initial_point(lay: &Layout, opts: &SolveOptions) -> Result<Vec<f64
                     "phase {k}: non-finite guess at t = {t}"
                 )));
             }
-            z[off..off + nx].copy_from_slice(&xg);
-            if ph.grid.has_u[j] {
-                z[off + nx..off + nx + nu].copy_from_slice(&ug);
+            Ok((xg, ug))
+        };
+        for j in 0..nn {
+            let (xsl, usl) = (ph.grid.x_slot[j], ph.grid.u_slot[j]);
+            if !x_done[xsl] {
+                x_done[xsl] = true;
+                let (xg, _) = guess_at(ph.grid.tau[j])?;
+                let off = ph.x_off[j];
+                z[off..off + nx].copy_from_slice(&xg);
+            }
+            if usl != usize::MAX && !u_done[usl] {
+                u_done[usl] = true;
+                let (sum, cnt) = u_tau[usl];
+                let (_, ug) = guess_at(sum / cnt.max(1) as f64)?;
+                let off = ph.u_off[j];
+                z[off..off + nu].copy_from_slice(&ug);
             }
         }
     }

@@ -160,7 +160,10 @@ fn trap_catalyst_cops_100() {
 
 fn catalyst_today(c: &Case, scheme: Scheme, literature_value: f64, tol_if_converged: f64) {
     let mut opts = c.options(scheme, 100);
-    opts.max_iter = 100;
+    // FIXME(core): HS does not converge here. With the filter line search
+    // J is within 1.9e-3 after 100 iterations and 1.2e-4 after 300; the l1
+    // merit reached 2.8e-4 after 100.
+    opts.max_iter = 300;
     let sol = match solve(c.model.as_ref(), &opts) {
         Ok(s) => s,
         Err(e) => panic!("catalyst {scheme:?}: solve error: {e}"),

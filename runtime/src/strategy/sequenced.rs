@@ -718,7 +718,7 @@ impl Default for SequencedOptions {
     fn default() -> Self {
         SequencedOptions {
             solve: SolveOptions {
-                scheme: Scheme::HermiteSimpson,
+                scheme: Scheme::PiecewiseConstant,
                 ..SolveOptions::default()
             },
             verify: Tolerances::default(),
@@ -758,7 +758,10 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
         let excess = if excess.is_finite() { excess } else { 0.0 };
         let n = c.name.as_str();
         if n.starts_with("outside ") {
-            margins.forbid = (margins.forbid * 4.0).max(margins.forbid + 2.0 * excess);
+            // The trajectory cuts the obstacle's corner between nodes by
+            // about `margin + excess` (in φ units) at the same mesh, so a
+            // margin a little above that clears it in one re-solve.
+            margins.forbid += 1.25 * excess + 1e-4;
         } else if path_names.iter().any(|p| n.starts_with(p)) {
             let scale = 1.0 + c.lo.abs().min(c.hi.abs()).min(1e12);
             // Between-node excess shrinks with the mesh; tighten gently.
