@@ -80,6 +80,9 @@ enum Command {
         /// trapezoidal for direct).
         #[arg(long, value_enum)]
         scheme: Option<solve::SchemeArg>,
+        /// SQP step acceptance.
+        #[arg(long, value_enum, default_value = "filter")]
+        line_search: solve::LineSearchArg,
         /// Wall-clock limit in seconds.
         #[arg(long)]
         time_limit: Option<f64>,
@@ -132,6 +135,7 @@ fn main() -> ExitCode {
             strategy,
             step,
             scheme,
+            line_search,
             time_limit,
             log,
             quiet,
@@ -142,6 +146,7 @@ fn main() -> ExitCode {
             strategy,
             step,
             scheme,
+            line_search,
             time_limit,
             log,
             quiet,

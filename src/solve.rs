@@ -16,7 +16,7 @@ use tgx_runtime::output::{status_str, write_all, RunInfo};
 use tgx_runtime::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions, Outcome};
 use tgx_runtime::tgraph::{FunctionalKind, Hints, Problem};
-use tgx_runtime::{Scheme, Status};
+use tgx_runtime::{LineSearch, Scheme, Status};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Strategy {
@@ -26,6 +26,24 @@ pub enum Strategy {
     Sequenced,
     /// Sequenced when the model has city geometry and a position, else direct.
     Auto,
+}
+
+/// Step acceptance of `tgxc solve --line-search`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LineSearchArg {
+    /// Filter line search (IPOPT's acceptance rules).
+    Filter,
+    /// Backtracking on the l1 merit function.
+    Merit,
+}
+
+impl LineSearchArg {
+    fn get(self) -> LineSearch {
+        match self {
+            LineSearchArg::Filter => LineSearch::Filter,
+            LineSearchArg::Merit => LineSearch::Merit,
+        }
+    }
 }
 
 /// Collocation scheme of `tgxc solve --scheme`.
@@ -57,9 +75,10 @@ pub struct Args<'a> {
     pub strategy: Strategy,
     /// Mesh step in time units (about one interval per step).
     pub step: Option<f64>,
-    /// Collocation scheme; default Hermite–Simpson for the sequenced
+    /// Collocation scheme; default piecewise-constant for the sequenced
     /// strategy, trapezoidal for the direct one.
     pub scheme: Option<SchemeArg>,
+    pub line_search: LineSearchArg,
     pub time_limit: Option<f64>,
     /// Print the SQP iteration log.
     pub log: bool,
@@ -158,6 +177,7 @@ pub fn run(a: &Args) -> ExitCode {
             if let Some(sch) = a.scheme {
                 o.solve.scheme = sch.scheme();
             }
+            o.solve.line_search = a.line_search.get();
             solve_sequenced(&problem, &o)
                 .map(|r| (r.outcome, r.order))
                 .map_err(|e| e.to_string())
@@ -166,6 +186,7 @@ pub fn run(a: &Args) -> ExitCode {
             let mut o = DirectOptions::default();
             o.solve.verbose = a.log;
             o.solve.scheme = a.scheme.map_or(Scheme::Trapezoidal, SchemeArg::scheme);
+            o.solve.line_search = a.line_search.get();
             o.solve.time_limit = time_limit;
             solve_direct_seeded(&problem, &o, step, 0.7).map_err(|e| e.to_string())
         }

@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release -p tgx-runtime --example bench_problems -- [--json]
 //!     [--problem NAME] [--scheme trap|hs|lgrK] [--n N] [--glider-tf TF]
-//!     [--repeat R] [--max-iter M] [--verbose]
+//!     [--repeat R] [--max-iter M] [--merit] [--verbose]
 //! ```
 //!
 //! Without `--problem` every validation problem is solved with the given
@@ -26,6 +26,7 @@ struct Args {
     glider_tf: f64,
     repeat: usize,
     max_iter: Option<usize>,
+    merit: bool,
     verbose: bool,
 }
 
@@ -50,6 +51,7 @@ fn parse_args() -> Result<Args, String> {
         glider_tf: 1.0,
         repeat: 1,
         max_iter: None,
+        merit: false,
         verbose: false,
     };
     let mut it = std::env::args().skip(1);
@@ -58,6 +60,7 @@ fn parse_args() -> Result<Args, String> {
         match arg.as_str() {
             "--json" => a.json = true,
             "--verbose" => a.verbose = true,
+            "--merit" => a.merit = true,
             "--problem" => a.problem = Some(value("--problem")?),
             "--scheme" => {
                 let s = value("--scheme")?;
@@ -133,6 +136,9 @@ fn main() {
         let n = args.n.unwrap_or(case.reference.mesh);
         let mut opts = case.options(args.scheme, n);
         opts.verbose = args.verbose;
+        if args.merit {
+            opts.line_search = tgx_runtime::LineSearch::Merit;
+        }
         if let Some(m) = args.max_iter {
             opts.max_iter = m;
         }

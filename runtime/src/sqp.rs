@@ -37,17 +37,20 @@ struct Filter {
     pairs: Vec<(f64, f64)>,
     theta_max: f64,
     theta_min: f64,
+    /// Violation (l1, scaled) at the level of round-off: `tol / 100` per row.
+    theta_tiny: f64,
 }
 
 const GAMMA_THETA: f64 = 1e-5;
 const GAMMA_F: f64 = 1e-5;
 
 impl Filter {
-    fn new(theta0: f64) -> Filter {
+    fn new(theta0: f64, theta_tiny: f64) -> Filter {
         Filter {
             pairs: Vec::new(),
-            theta_max: 10.0 * theta0.max(1.0),
+            theta_max: theta0.max(1.0),
             theta_min: 1e-4 * theta0.max(1.0),
+            theta_tiny,
         }
     }
 
@@ -61,6 +64,12 @@ impl Filter {
         }
         if self.pairs.iter().any(|&(tf, ff)| th >= tf && ft >= ff) {
             return (false, false);
+        }
+        // Feasible to round-off: only the objective can improve, and its
+        // changes near a minimum are at the level of summation noise.
+        if theta <= self.theta_tiny && th <= self.theta_tiny {
+            let noise = 1e-11 * f.abs().max(1.0);
+            return (ft <= f + ETA * alpha * gdx.min(0.0) + noise, true);
         }
         let switching = gdx < 0.0 && (alpha * -gdx).powf(2.3) > theta.powf(1.1);
         if switching && theta <= self.theta_min {
@@ -270,7 +279,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut penalty: f64 = 0.0;
     let mut rho: f64 = 100.0;
     let use_filter = opts.line_search == LineSearch::Filter;
-    let mut filter = Filter::new(viol1(&nlp.c, &bd.clo, &bd.chi));
+    let theta_tiny = 0.01 * opts.tol * m.max(1) as f64;
+    let mut filter = Filter::new(viol1(&nlp.c, &bd.clo, &bd.chi), theta_tiny);
     let mut iter = 0usize;
     let mut qp_total = 0usize;
     let mut last_alpha = 0.0;
@@ -535,12 +545,16 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             unscale(&zt, &d, &mut ztu);
             match trial_merit(&mut nlp, &ztu, &bd, nu, obj) {
                 Ok((phi, th)) => {
+                    // The merit's Armijo test accepts too (as an f-type
+                    // step): near a solution the filter's margins are below
+                    // round-off, and a step the l1 merit likes is safe.
+                    let merit_ok = phi <= phi0 - ETA * alpha * pred + tol_phi;
                     let ok = if filtered {
                         let (ok, ft) = filter.accept(v0, f_cur, th, nlp.f, alpha, gdx_f);
-                        f_type = ft;
-                        ok
+                        f_type = ft || !ok;
+                        ok || merit_ok
                     } else {
-                        phi <= phi0 - ETA * alpha * pred + tol_phi
+                        merit_ok
                     };
                     if ok {
                         accepted = true;
@@ -580,13 +594,14 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                                     unscale(&zt, &d, &mut ztu);
                                     if let Ok((phi, th)) = trial_merit(&mut nlp, &ztu, &bd, nu, obj)
                                     {
+                                        let merit_ok = phi <= phi0 - ETA * pred + tol_phi;
                                         let ok = if filtered {
                                             let (ok, ft) =
                                                 filter.accept(v0, f_cur, th, nlp.f, 1.0, gdx_f);
-                                            f_type = ft;
-                                            ok
+                                            f_type = ft || !ok;
+                                            ok || merit_ok
                                         } else {
-                                            phi <= phi0 - ETA * pred + tol_phi
+                                            merit_ok
                                         };
                                         if ok {
                                             accepted = true;
@@ -663,7 +678,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             let v = viol1(&nlp.c, &bd.clo, &bd.chi);
             if v <= 0.9 * resto_start_viol || v <= opts.tol || resto_steps >= 50 {
                 restoration = false;
-                filter = Filter::new(v);
+                filter = Filter::new(v, theta_tiny);
                 lam.iter_mut().for_each(|v| *v = 0.0);
                 mu.iter_mut().for_each(|v| *v = 0.0);
                 penalty = 0.0;

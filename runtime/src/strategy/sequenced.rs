@@ -175,6 +175,11 @@ struct PhaseInfo {
     int_names: Vec<String>,
     /// Time window the phase must lie in (dwell phases of windowed members).
     window: Option<(f64, f64)>,
+    /// A dwell phase of a member that only `W` or `D` functionals judge:
+    /// touching the city is enough, so the phase has zero duration (a
+    /// point visit). Letting it last would add a degenerate direction —
+    /// and, for an objective like `∫‖w‖`, a nonsmooth one at `w = 0`.
+    point: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -310,8 +315,16 @@ impl<'a> SequencedModel<'a> {
                 (lo.clone(), hi.clone(), names.clone(), kinds.clone());
             let mut inames = int_names.clone();
             let mut window = None;
+            let mut point = false;
             if let PhaseKind::Dwell(j) = kind {
                 let (f, m) = order[j];
+                point = !problem.functionals.iter().any(|fu| {
+                    (fu.family, fu.member) == (f, m)
+                        && matches!(
+                            fu.kind,
+                            FunctionalKind::TimeOnTask | FunctionalKind::Return(_)
+                        )
+                });
                 let fam = &problem.sets[f];
                 let mem = &fam.members[m];
                 bounds.push(Bound {
@@ -344,6 +357,7 @@ impl<'a> SequencedModel<'a> {
                 nint,
                 int_names: inames,
                 window,
+                point,
             });
         };
         push_phase(PhaseKind::Travel);
@@ -568,7 +582,7 @@ impl Model for SequencedModel<'_> {
         PhaseBounds {
             t0,
             tf,
-            duration: (0.0, inf),
+            duration: (0.0, if ph.point { 0.0 } else { inf }),
             x_lo: p.states.iter().map(|s| s.lo).collect(),
             x_hi: p.states.iter().map(|s| s.hi).collect(),
             x0_lo: vec![-inf; nx],
@@ -811,6 +825,8 @@ pub fn solve_sequenced(
     times.push((t0 + t, t0 + seed.tf.max(t)));
     let mut margins = opts.margins.clone();
     let mut refine = 1.0;
+    let mut mesh: Vec<Mesh> = Vec::new();
+    let mut mesh_refine = refine;
     let mut stages = Vec::new();
     let mut prev: Option<Solution> = None;
     let mut last: Option<(Solution, Report)> = None;
@@ -821,19 +837,25 @@ pub fn solve_sequenced(
             Some(p) => p.phases.iter().map(|ph| ph.tf - ph.t0).collect(),
             None => times.iter().map(|(a, b)| b - a).collect(),
         };
-        so.mesh = durations
-            .iter()
-            .enumerate()
-            .map(|(k, d)| {
-                let min = if k % 2 == 0 {
-                    opts.min_intervals.0
-                } else {
-                    opts.min_intervals.1
-                };
-                let n = (refine * d / opts.step.max(1e-9)).ceil();
-                Mesh::uniform((n as usize).clamp(min, 2000))
-            })
-            .collect();
+        // A repair that only tightens margins keeps the mesh, so the
+        // previous solution is an exact warm start of the same NLP.
+        if mesh.is_empty() || refine != mesh_refine {
+            mesh = durations
+                .iter()
+                .enumerate()
+                .map(|(k, d)| {
+                    let min = if k % 2 == 0 {
+                        opts.min_intervals.0
+                    } else {
+                        opts.min_intervals.1
+                    };
+                    let n = (refine * d / opts.step.max(1e-9)).ceil();
+                    Mesh::uniform((n as usize).clamp(min, 2000))
+                })
+                .collect();
+            mesh_refine = refine;
+        }
+        so.mesh = mesh.clone();
         match prev.take() {
             Some(p) => {
                 so.guess = Guess::Solution(Box::new(p));
