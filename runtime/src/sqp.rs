@@ -287,6 +287,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut last_qp = 0usize;
     let mut last_tag = ' ';
     let mut n_accept = 0usize;
+    let mut n_stall = 0usize;
+    let mut f_prev = f64::NAN;
     let mut restoration = false;
     let mut resto_start_viol = 0.0;
     let mut resto_steps = 0usize;
@@ -325,6 +327,25 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let acceptable = res.primal <= opts.acceptable_tol
             && res.dual <= opts.acceptable_tol
             && res.compl <= opts.acceptable_tol;
+        // IPOPT's `acceptable_obj_change_tol`: feasible and the objective
+        // no longer moves while the dual residual stalls (degenerate
+        // multipliers, e.g. duplicated rows of a control-only path
+        // constraint under piecewise-constant controls).
+        if !restoration
+            && res.primal <= opts.acceptable_tol
+            && (nlp.f_raw - f_prev).abs() <= 1e-10 * nlp.f_raw.abs().max(1.0)
+        {
+            n_stall += 1;
+        } else {
+            n_stall = 0;
+        }
+        f_prev = nlp.f_raw;
+        if n_stall >= opts.acceptable_iter.max(1)
+            && res.dual <= 1e6 * opts.acceptable_tol.max(1e-12)
+        {
+            status = Status::Acceptable;
+            break;
+        }
         if acceptable && !restoration {
             n_accept += 1;
             if n_accept >= opts.acceptable_iter {

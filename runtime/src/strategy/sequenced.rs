@@ -589,8 +589,31 @@ impl Model for SequencedModel<'_> {
             x0_hi: vec![inf; nx],
             xf_lo: vec![-inf; nx],
             xf_hi: vec![inf; nx],
-            u_lo: p.controls.iter().map(|s| s.lo).collect(),
-            u_hi: p.controls.iter().map(|s| s.hi).collect(),
+            // A point visit's controls act for zero time: pin them (at 0
+            // where the bounds allow) so they are not a degenerate,
+            // curvature-free direction of the NLP.
+            u_lo: p
+                .controls
+                .iter()
+                .map(|s| {
+                    if ph.point {
+                        0.0f64.clamp(s.lo, s.hi)
+                    } else {
+                        s.lo
+                    }
+                })
+                .collect(),
+            u_hi: p
+                .controls
+                .iter()
+                .map(|s| {
+                    if ph.point {
+                        0.0f64.clamp(s.lo, s.hi)
+                    } else {
+                        s.hi
+                    }
+                })
+                .collect(),
             path_lo: lo,
             path_hi: hi,
         }
