@@ -230,6 +230,12 @@ pub struct Hints {
     /// Per functional, the lower bound of a simple constraint
     /// `functional >= bound` (e.g. a dwell time `tau[i]`).
     pub lower_bounds: Vec<Option<f64>>,
+    /// Per functional, its reward in the objective: `-dJ/dF` (J minimised)
+    /// when non-zero, e.g. the score `sigma[i]` of `W[C[i]]` in a maximised
+    /// orienteering objective.
+    pub scores: Vec<Option<f64>>,
+    /// Upper bound on `tf - t0` from an endpoint row (a travel budget).
+    pub time_budget: Option<f64>,
 }
 
 impl Problem {

@@ -7,8 +7,18 @@
 //! whose Jacobian is a single `1` on a state is a position; a state whose
 //! dynamics is a single `1` on another state is its velocity; an affine
 //! endpoint equality on a start/end position gives the depot; an endpoint row
-//! `F_k - c >= 0` gives a dwell lower bound. None of it is needed for
-//! correctness (the verifier judges every answer), only for good starts.
+//! `F_k - c >= 0` gives a dwell lower bound; `-dJ/dF_k` gives a functional's
+//! reward (`scores`); a row `tf - t0 <= c` (or a finite `tf` bound) gives a
+//! travel budget. None of it is needed for correctness (the verifier judges
+//! every answer), only for good starts.
+//!
+//! The order is searched on the close-enough length ([`super::tour`]): one
+//! waypoint per city placed where a shortest tour touches it, 2-opt / or-opt
+//! with waypoint re-optimisation and kicks; when some city members are
+//! optional (a positive reward, no positive lower bound) and there is a
+//! budget, a subset is chosen first (orienteering). The guess travels
+//! through the waypoints, each pulled [`INSET`] toward the city's interior
+//! for the dwell.
 
 use crate::model::EvalError;
 use crate::tgraph::{FunctionalKind, Hints, LabelMap, Problem, SetRole};
@@ -16,6 +26,7 @@ use crate::GuessFn;
 use std::sync::Arc;
 
 use super::order::{anchors, best_order, Surrogate};
+use super::tour::{self, Instance, SearchOptions};
 
 /// Jacobian of a bound kernel as dense rows at `v`.
 fn dense_jac(b: &crate::tgraph::Bound, v: &[f64]) -> Result<Vec<Vec<f64>>, EvalError> {
@@ -139,6 +150,43 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
                 }
             }
         }
+        // Rewards: `-dJ/dF_k` (J is minimised; a maximised score enters
+        // negated).
+        let nf = problem.functionals.len();
+        let head = 2 + 2 * nx;
+        if h.scores.len() != nf {
+            h.scores = (0..nf)
+                .map(|k| {
+                    let d = -je[0][head + k];
+                    (d != 0.0 && d.is_finite()).then_some(d)
+                })
+                .collect();
+        }
+        // A travel budget: a row `c (tf - t0) + b0` bounded on the side
+        // that caps `tf - t0`, or a finite upper bound on `tf`.
+        if h.time_budget.is_none() {
+            let mut budget = f64::INFINITY;
+            for r in 0..ep.lo.len() {
+                let nz: Vec<usize> = (0..ne).filter(|&c| je[r + 1][c] != 0.0).collect();
+                if nz != [0, 1 + nx] {
+                    continue;
+                }
+                let c = je[r + 1][1 + nx];
+                if (je[r + 1][0] + c).abs() > 1e-12 * c.abs() {
+                    continue;
+                }
+                let b0 = out0[r + 1];
+                if c > 0.0 && ep.hi[r].is_finite() {
+                    budget = budget.min((ep.hi[r] - b0) / c);
+                } else if c < 0.0 && ep.lo[r].is_finite() {
+                    budget = budget.min((ep.lo[r] - b0) / c);
+                }
+            }
+            if problem.tf.1.is_finite() && problem.t0.0.is_finite() {
+                budget = budget.min(problem.tf.1 - problem.t0.0);
+            }
+            h.time_budget = (budget.is_finite() && budget >= 0.0).then_some(budget);
+        }
         if h.max_speed.is_none() {
             h.max_speed = max_speed(problem, &h, &v)?;
         }
@@ -226,7 +274,8 @@ fn max_speed(problem: &Problem, h: &Hints, v0: &[f64]) -> Result<Option<f64>, Ev
 pub struct Seed {
     /// `(family, member)` of each visited city member, in order.
     pub order: Vec<(usize, usize)>,
-    /// Surrogate length of the open path.
+    /// Length of the guess's route (through the inset waypoints, around
+    /// forbidden sets).
     pub length: f64,
     /// Guessed final time (relative to `t0`).
     pub tf: f64,
@@ -234,6 +283,44 @@ pub struct Seed {
     /// (relative to `t0`).
     pub stops: Vec<(f64, f64)>,
     pub guess: GuessFn,
+    /// Per visited member, in order: the close-enough waypoint (the point
+    /// of the city a shortest tour in this order touches; the guess dwells
+    /// at it pulled [`INSET`] of the way toward the city's interior, less
+    /// when that route would not fit a travel budget).
+    pub waypoints: Vec<[f64; 2]>,
+}
+
+/// Fraction of the way from a close-enough waypoint toward the city's
+/// anchor at which the guess dwells (the dwell phase needs the label
+/// strictly inside, with a margin).
+pub const INSET: f64 = 0.25;
+
+/// Per city member (in `cities` order): its score (sum of the rewards of
+/// its `W` functionals) and whether some functional on it has a positive
+/// lower bound (a visit is required).
+fn member_scores(
+    problem: &Problem,
+    hints: &Hints,
+    cities: &[(usize, usize)],
+) -> (Vec<f64>, Vec<bool>) {
+    let mut score = vec![0.0; cities.len()];
+    let mut required = vec![false; cities.len()];
+    for (k, f) in problem.functionals.iter().enumerate() {
+        let Some(c) = cities.iter().position(|&c| c == (f.family, f.member)) else {
+            continue;
+        };
+        if let Some(Some(lb)) = hints.lower_bounds.get(k) {
+            if *lb > 0.0 {
+                required[c] = true;
+            }
+        }
+        if matches!(f.kind, FunctionalKind::Walk) {
+            if let Some(Some(s)) = hints.scores.get(k) {
+                score[c] += s;
+            }
+        }
+    }
+    (score, required)
 }
 
 /// Builds an order and a guess for the problem, or `None` when the hints
@@ -243,8 +330,9 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
 }
 
 /// [`seed`] along a given order of `(family, member)` city members (members
-/// without geometry or not in the problem are skipped), or along the best
-/// surrogate order when `order` is `None`.
+/// without geometry or not in the problem are skipped; waypoints are still
+/// optimised for it), or, when `order` is `None`, along the order (and for
+/// orienteering the subset) searched on the close-enough length.
 pub fn seed_with_order(
     problem: &Problem,
     hints: &Hints,
@@ -276,50 +364,90 @@ pub fn seed_with_order(
     pts.push(end);
     let n = cities.len();
     let sur = Surrogate::new(pts, &obstacles);
-    let ids: Vec<usize> = (1..=n).collect();
-    let order = match order {
-        Some(o) => o
-            .iter()
-            .filter_map(|c| cities.iter().position(|x| x == c).map(|k| k + 1))
-            .collect(),
-        None => best_order(&sur.cost, 0, &ids, n + 1),
+    let inst = Instance::with_obstacles(start, end, city_geo, obstacles, Some(&sur));
+    let (score, required) = member_scores(problem, hints, &cities);
+    let max_speed = hints.max_speed.unwrap_or(1.0);
+    // Orienteering: optional members with a reward and a travel budget.
+    let op_budget = match (hints.time_budget, hints.max_speed) {
+        (Some(tb), Some(vm)) if (0..n).any(|k| !required[k] && score[k] > 0.0) => Some((tb, vm)),
+        _ => None,
     };
-    let length = super::order::path_cost(&sur.cost, 0, &order, n + 1);
-    let speed = hints.max_speed.unwrap_or(1.0) * speed_fraction;
-    // Dwell per city: the largest lower bound of a time-on-task functional
-    // on that member, plus 10%.
-    let dwell = |c: (usize, usize)| -> f64 {
-        problem
-            .functionals
-            .iter()
-            .zip(&hints.lower_bounds)
-            .filter(|(f, _)| {
-                matches!(f.kind, FunctionalKind::TimeOnTask) && (f.family, f.member) == c
-            })
-            .filter_map(|(_, b)| *b)
-            .fold(0.0, f64::max)
-            * 1.1
+    let opts = SearchOptions::default();
+    let tr = match order {
+        Some(o) => {
+            let seq: Vec<usize> = o
+                .iter()
+                .filter_map(|c| cities.iter().position(|x| x == c))
+                .collect();
+            tour::optimize_waypoints(&inst, &seq)
+        }
+        None => {
+            match op_budget {
+                Some((tb, vm)) => {
+                    // Room for the dwell time of the required members and a
+                    // little slack for the dwell margins.
+                    let dwell: f64 = (0..n)
+                        .filter(|&k| required[k])
+                        .map(|k| dwell_of(problem, hints, cities[k]))
+                        .sum();
+                    let budget = ((tb - dwell) * vm * 0.999).max(0.0);
+                    tour::orienteering(&inst, &score, &required, budget, &opts)
+                }
+                None => {
+                    let ids: Vec<usize> = (1..=n).collect();
+                    let init: Vec<usize> = best_order(&sur.cost, 0, &ids, n + 1)
+                        .into_iter()
+                        .map(|c| c - 1)
+                        .collect();
+                    tour::search(&inst, &init, &opts)
+                }
+            }
+        }
     };
-    // Timeline of (t, position, velocity) knots.
+    let mut frac = INSET;
+    let (inset, legs, length) = loop {
+        let inset = tour::inset(&inst, &tr, frac);
+        let legs = tour::route(&inst, &inset);
+        let length = legs.iter().map(|l| tour::polyline_length(l)).sum::<f64>();
+        // Under a budget, pull the dwell points in less when the inset
+        // route would not fit.
+        let over = op_budget.is_some_and(|(tb, vm)| length > tb * vm * 0.999);
+        if !over || frac < 1e-3 {
+            break (inset, legs, length);
+        }
+        frac *= 0.5;
+    };
+    let mut speed = max_speed * speed_fraction;
+    if let Some((tb, vm)) = op_budget {
+        // Fit the guess into the budget when the fraction would not.
+        let travel = tb
+            - tr.order
+                .iter()
+                .map(|&k| dwell_of(problem, hints, cities[k]))
+                .sum::<f64>();
+        if travel > 0.0 && length / speed.max(1e-12) > 0.98 * travel {
+            speed = (length / (0.98 * travel)).min(vm);
+        }
+    }
+    // Timeline of (t, position) knots: each leg at `speed`, then a dwell
+    // at the inset waypoint for the required duration (none for a bare
+    // visit: the sequenced strategy makes those zero-length point visits).
     let mut knots: Vec<(f64, [f64; 2])> = vec![(0.0, start)];
     let mut t = 0.0;
-    let mut prev = 0;
-    let mut stops: Vec<usize> = order.clone();
-    stops.push(n + 1);
-    let mut times = Vec::with_capacity(order.len());
-    for &s in &stops {
-        for p in sur.path(prev, s).into_iter().skip(1) {
+    let mut times = Vec::with_capacity(tr.order.len());
+    for (k, leg) in legs.iter().enumerate() {
+        for &p in leg.iter().skip(1) {
             let last = knots.last().map_or(start, |k| k.1);
             t += (p[0] - last[0]).hypot(p[1] - last[1]) / speed.max(1e-9);
             knots.push((t, p));
         }
-        if s <= n {
+        if let Some(&c) = tr.order.get(k) {
             let arrive = t;
-            t += dwell(cities[s - 1]);
-            knots.push((t, sur.points[s]));
+            let p = inset[k];
+            t += dwell_of(problem, hints, cities[c]);
+            knots.push((t, p));
             times.push((arrive, t));
         }
-        prev = s;
     }
     let t0 = problem.t0.0.max(problem.t0.0.min(problem.t0.1));
     let tf = t.max(1e-3);
@@ -358,12 +486,26 @@ pub fn seed_with_order(
         (x, u)
     });
     Some(Seed {
-        order: order.iter().map(|&s| cities[s - 1]).collect(),
+        order: tr.order.iter().map(|&s| cities[s]).collect(),
         length,
         tf,
         stops: times,
         guess,
+        waypoints: tr.waypoints,
     })
+}
+
+/// Dwell of a member in the guess: the largest lower bound of a
+/// time-on-task functional on it, plus 10%.
+fn dwell_of(problem: &Problem, hints: &Hints, c: (usize, usize)) -> f64 {
+    problem
+        .functionals
+        .iter()
+        .zip(&hints.lower_bounds)
+        .filter(|(f, _)| matches!(f.kind, FunctionalKind::TimeOnTask) && (f.family, f.member) == c)
+        .filter_map(|(_, b)| *b)
+        .fold(0.0, f64::max)
+        * 1.1
 }
 
 fn mid_of(lo: f64, hi: f64) -> f64 {
@@ -372,5 +514,112 @@ fn mid_of(lo: f64, hi: f64) -> f64 {
         (true, false) => lo.max(0.0),
         (false, true) => hi.min(0.0),
         (false, false) => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ad::Scalar;
+    use crate::kernel_ad::AdFn;
+    use crate::strategy::tests::{b, one_city};
+    use crate::tgraph::{Endpoint, Functional, Geometry, Member};
+
+    /// e = [t0, x1, x2, tf, x1, x2, W1, W2, W3] →
+    /// [-(3 W1 + 5 W2 + 2 W3); tf - t0; x(t0); x(tf)].
+    struct OpEnd;
+    impl AdFn for OpEnd {
+        fn nin(&self) -> usize {
+            9
+        }
+        fn nparam(&self) -> usize {
+            0
+        }
+        fn nout(&self) -> usize {
+            6
+        }
+        fn eval<S: Scalar>(&self, e: &[S], _: &[f64], o: &mut [S]) {
+            o[0] = -(e[6] * 3.0 + e[7] * 5.0 + e[8] * 2.0);
+            o[1] = e[3] - e[0];
+            o[2] = e[1];
+            o[3] = e[2];
+            o[4] = e[4];
+            o[5] = e[5];
+        }
+    }
+
+    /// Orienteering with three disks around the origin and a time budget
+    /// of 6 at unit speed: A (score 3, tour alone 3), B (score 5, alone 4),
+    /// C (score 2, alone 7); {A, B} (≈ 5.6) is the best subset.
+    fn op3() -> Problem {
+        let mut p = one_city();
+        let disk = |c: [f64; 2]| Member {
+            index: 1,
+            params: vec![c[0], c[1], 0.5],
+            window: None,
+            geometry: Some(Geometry::Ellipse {
+                center: c,
+                axes: [0.5, 0.5],
+                angle: 0.0,
+            }),
+        };
+        p.sets[0].members = vec![disk([2.0, 0.0]), disk([0.0, 2.5]), disk([-4.0, 0.0])];
+        p.functionals = (0..3)
+            .map(|m| Functional {
+                name: format!("W[C[{}]]", m + 1),
+                kind: FunctionalKind::Walk,
+                family: 0,
+                member: m,
+            })
+            .collect();
+        p.tf = (0.0, f64::INFINITY);
+        p.endpoint = Endpoint {
+            f: b(OpEnd, vec![]),
+            lo: vec![f64::NEG_INFINITY, 0.0, 0.0, 0.0, 0.0],
+            hi: vec![6.0, 0.0, 0.0, 0.0, 0.0],
+            names: (0..5).map(|k| format!("row{k}")).collect(),
+        };
+        p
+    }
+
+    #[test]
+    fn orienteering_hints_and_subset_are_inferred() {
+        let p = op3();
+        let h = infer_hints(&p).unwrap();
+        assert_eq!(h.scores, vec![Some(3.0), Some(5.0), Some(2.0)]);
+        assert_eq!(h.time_budget, Some(6.0));
+        assert_eq!(h.lower_bounds, vec![None, None, None]);
+        assert!((h.max_speed.unwrap() - 1.0).abs() < 1e-9);
+        let s = seed(&p, &h, 0.7).unwrap();
+        let mut visited: Vec<usize> = s.order.iter().map(|c| c.1).collect();
+        visited.sort_unstable();
+        assert_eq!(visited, vec![0, 1]);
+        // The guess fits the budget (sped up beyond 0.7 of the limit).
+        assert!(s.tf <= 6.0 && s.length <= 6.0, "{} {}", s.tf, s.length);
+        assert_eq!(s.waypoints.len(), 2);
+        // Dwell points are strictly inside their disks.
+        for (k, &(_, m)) in s.order.iter().enumerate() {
+            let g = p.sets[0].members[m].geometry.as_ref().unwrap();
+            let w = s.waypoints[k];
+            assert!(super::super::order::phi(g, w) <= 1e-9);
+            // A bare visit is a point: zero dwell, strictly inside.
+            let (a, d) = s.stops[k];
+            assert_eq!(a, d);
+            let (x, _) = (s.guess)(0, d);
+            assert!(super::super::order::phi(g, [x[0], x[1]]) < -1e-3, "{x:?}");
+        }
+    }
+
+    #[test]
+    fn a_required_member_is_kept_in_the_orienteering_subset() {
+        // Make C required by a lower bound on its W: W3 >= 1.
+        let mut p = op3();
+        let mut h = infer_hints(&p).unwrap();
+        h.lower_bounds = vec![None, None, Some(1.0)];
+        p.hints = h.clone();
+        let s = seed(&p, &h, 0.7).unwrap();
+        let visited: Vec<usize> = s.order.iter().map(|c| c.1).collect();
+        // C alone costs 7 > 6: required anyway; nothing else fits.
+        assert!(visited.contains(&2), "{visited:?}");
     }
 }

@@ -14,6 +14,7 @@ pub mod direct;
 pub mod guess;
 pub mod order;
 pub mod sequenced;
+pub mod tour;
 
 use std::time::Duration;
 
@@ -91,7 +92,24 @@ pub(crate) fn solve_stage(
     width: f64,
 ) -> Result<(Solution, Report, Stage), StrategyError> {
     let sol = solve(model, so)?;
-    let report = verify(problem, &SolutionTrajectory { solution: &sol }, tol)?;
+    // A trajectory the verifier cannot evaluate (a domain error or a
+    // non-finite value somewhere between the nodes) is an unverified
+    // answer with the reason, not a lost solve.
+    let report =
+        verify(problem, &SolutionTrajectory { solution: &sol }, tol).unwrap_or_else(|e| Report {
+            objective: f64::NAN,
+            functionals: vec![f64::NAN; problem.functionals.len()],
+            integrals: vec![f64::NAN; problem.integrals.len()],
+            visits: Vec::new(),
+            checks: vec![crate::verify::Check {
+                name: format!("the trajectory can be evaluated ({e})"),
+                value: f64::NAN,
+                lo: 0.0,
+                hi: 0.0,
+                holds: false,
+            }],
+            verified: false,
+        });
     let stage = Stage {
         width,
         status: sol.status,

@@ -146,7 +146,9 @@ pub fn anchors(cities: &[Geometry], obstacles: &[Geometry]) -> Vec<[f64; 2]> {
         .collect()
 }
 
-fn segment_free(obstacles: &[Geometry], a: [f64; 2], b: [f64; 2]) -> bool {
+/// Whether the segment `a`–`b` misses every forbidden set (sampled every
+/// 0.01 length units, at least 8 samples).
+pub fn segment_free(obstacles: &[Geometry], a: [f64; 2], b: [f64; 2]) -> bool {
     let len = (b[0] - a[0]).hypot(b[1] - a[1]);
     let n = (len / 0.01).ceil().clamp(8.0, 4000.0) as usize;
     (0..=n).all(|k| {
@@ -221,7 +223,7 @@ impl Grid {
         }
     }
 
-    fn cell(&self, p: [f64; 2]) -> usize {
+    pub(crate) fn cell(&self, p: [f64; 2]) -> usize {
         let i = ((p[0] - self.lo[0]) / self.h)
             .round()
             .clamp(0.0, (self.nx - 1) as f64) as usize;
@@ -231,7 +233,7 @@ impl Grid {
         j * self.nx + i
     }
 
-    fn point(&self, c: usize) -> [f64; 2] {
+    pub(crate) fn point(&self, c: usize) -> [f64; 2] {
         let (i, j) = (c % self.nx, c / self.nx);
         [
             self.lo[0] + i as f64 * self.h,
@@ -241,7 +243,7 @@ impl Grid {
 
     /// Dijkstra from `p`; returns distances and predecessors per cell.
     /// The source cell is usable even if blocked (anchors may sit there).
-    fn dijkstra(&self, p: [f64; 2]) -> (Vec<f64>, Vec<usize>) {
+    pub(crate) fn dijkstra(&self, p: [f64; 2]) -> (Vec<f64>, Vec<usize>) {
         let n = self.nx * self.ny;
         let mut dist = vec![f64::INFINITY; n];
         let mut pred = vec![usize::MAX; n];
@@ -371,7 +373,7 @@ impl Surrogate {
 /// Greedy visibility shortcut of a polyline, then string pulling: each
 /// interior vertex moves toward the midpoint of its neighbours while both
 /// of its segments stay free, which pulls the grid path taut.
-fn shortcut(obstacles: &[Geometry], raw: &[[f64; 2]]) -> Vec<[f64; 2]> {
+pub(crate) fn shortcut(obstacles: &[Geometry], raw: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut out = vec![raw[0]];
     let mut i = 0;
     while i + 1 < raw.len() {

@@ -238,6 +238,38 @@ pub struct SequencedModel<'a> {
     nb: usize,
     nlink: usize,
     scratch: RefCell<(Vec<f64>, Vec<f64>)>,
+    /// Controls of point visits pinned at [`pin_values`] (when every
+    /// kernel is differentiable there).
+    pin: Option<Vec<f64>>,
+}
+
+/// The control values a point visit is pinned at: 0 clamped into the
+/// bounds.
+fn pin_values(problem: &Problem) -> Vec<f64> {
+    problem
+        .controls
+        .iter()
+        .map(|s| 0.0f64.clamp(s.lo, s.hi))
+        .collect()
+}
+
+/// Whether the dynamics and integrands have finite Jacobians with the controls at `u` (at a generic state): `∫‖w‖` at
+/// `w = 0` has none.
+fn differentiable_at(problem: &Problem, u: &[f64]) -> bool {
+    let nx = problem.nx();
+    let mut v: Vec<f64> = (0..problem.nv()).map(|k| 0.37 + 0.1 * k as f64).collect();
+    v[nx..nx + u.len()].copy_from_slice(u);
+    // Path functions are not probed: a norm bound `|a| <= amax` has a
+    // finite (sub)gradient at 0 in the tape and is only evaluated, never
+    // integrated, at the pinned point.
+    let bounds = std::iter::once(&problem.dynamics).chain(problem.integrals.iter().map(|(_, b)| b));
+    for b in bounds {
+        let mut jv = vec![0.0; b.kernel.jac_pattern().nnz()];
+        if b.kernel.jac(&v, &b.params, &mut jv).is_err() || jv.iter().any(|x| !x.is_finite()) {
+            return false;
+        }
+    }
+    true
 }
 
 impl<'a> SequencedModel<'a> {
@@ -504,6 +536,7 @@ impl<'a> SequencedModel<'a> {
             nb,
             nlink,
             scratch: RefCell::new((vec![0.0; pne], vec![0.0; nbuf])),
+            pin: Some(pin_values(problem)).filter(|u| differentiable_at(problem, u)),
         })
     }
 
@@ -589,31 +622,16 @@ impl Model for SequencedModel<'_> {
             x0_hi: vec![inf; nx],
             xf_lo: vec![-inf; nx],
             xf_hi: vec![inf; nx],
-            // A point visit's controls act for zero time: pin them (at 0
-            // where the bounds allow) so they are not a degenerate,
-            // curvature-free direction of the NLP.
-            u_lo: p
-                .controls
-                .iter()
-                .map(|s| {
-                    if ph.point {
-                        0.0f64.clamp(s.lo, s.hi)
-                    } else {
-                        s.lo
-                    }
-                })
-                .collect(),
-            u_hi: p
-                .controls
-                .iter()
-                .map(|s| {
-                    if ph.point {
-                        0.0f64.clamp(s.lo, s.hi)
-                    } else {
-                        s.hi
-                    }
-                })
-                .collect(),
+            // A point visit's controls act for zero time: pinned, they are
+            // not a degenerate, curvature-free direction of the NLP.
+            u_lo: match (&self.pin, ph.point) {
+                (Some(u), true) => u.clone(),
+                _ => p.controls.iter().map(|s| s.lo).collect(),
+            },
+            u_hi: match (&self.pin, ph.point) {
+                (Some(u), true) => u.clone(),
+                _ => p.controls.iter().map(|s| s.hi).collect(),
+            },
             path_lo: lo,
             path_hi: hi,
         }

@@ -1,0 +1,1410 @@
+//! Close-enough tours: one waypoint per city, placed to minimise the travel
+//! length, and orders (or, for orienteering, subsets and orders) searched on
+//! that length rather than on centre-to-centre costs.
+//!
+//! * For a fixed order the waypoints `p_i ∈ C_i` minimising
+//!   `|s - p_1| + Σ |p_i - p_{i+1}| + |p_n - e|` form a convex problem; it is
+//!   solved by cyclic coordinate updates
+//!   `p_i = argmin_{p ∈ C_i} |p_{i-1} - p| + |p - p_{i+1}|` ([`best_point`]:
+//!   the chord of the segment through the city when the segment meets it,
+//!   else a 1-D minimisation over the boundary) to a relative change of
+//!   `1e-9`.
+//! * Forbidden sets: waypoints are kept outside them (pulled toward the
+//!   city's free anchor), and a leg between cities `u`, `v` costs its
+//!   straight length plus the detour excess of the obstacle-aware surrogate
+//!   between the anchors of `u` and `v` ([`order::Surrogate`]); the final
+//!   route goes around obstacles on grid paths pulled taut ([`polyline`]).
+//! * Orders: 2-opt and or-opt moves evaluated with the affected waypoints
+//!   re-optimised, then an iterated local search (double-bridge kicks,
+//!   deterministic) under an iteration and time cap ([`search`]).
+//! * Orienteering ([`orienteering`]): greedy insertion by score per added
+//!   length under the length budget, then local search on the subset
+//!   (remove / insert / swap, 2-opt, or-opt) with deterministic kicks.
+
+use std::time::{Duration, Instant};
+
+use super::order::{self, contains, segment_free, Grid, Surrogate};
+use crate::tgraph::Geometry;
+
+type P = [f64; 2];
+
+fn dist(a: P, b: P) -> f64 {
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    (dx * dx + dy * dy).sqrt()
+}
+
+fn via(a: P, p: P, b: P) -> f64 {
+    dist(a, p) + dist(p, b)
+}
+
+fn lerp(a: P, b: P, t: f64) -> P {
+    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+}
+
+/// Minimiser of a unimodal `f` on `[lo, hi]` from `fd(θ) = (f, f', f'')`:
+/// Newton steps safeguarded by bisection on the sign of `f'`.
+fn boundary_newton(mut lo: f64, mut hi: f64, fd: impl Fn(f64) -> (f64, f64, f64)) -> f64 {
+    let (_, dlo, _) = fd(lo);
+    let (_, dhi, _) = fd(hi);
+    if dlo >= 0.0 {
+        return lo;
+    }
+    if dhi <= 0.0 {
+        return hi;
+    }
+    let mut x = 0.5 * (lo + hi);
+    for _ in 0..100 {
+        let (_, d1, d2) = fd(x);
+        if d1 > 0.0 {
+            hi = x;
+        } else {
+            lo = x;
+        }
+        if hi - lo < 1e-14 * (1.0 + x.abs()) || d1 == 0.0 {
+            break;
+        }
+        let step = if d2 > 0.0 { -d1 / d2 } else { f64::NAN };
+        let nx = x + step;
+        let next = if nx.is_finite() && nx > lo && nx < hi {
+            nx
+        } else {
+            0.5 * (lo + hi)
+        };
+        if (next - x).abs() < 1e-15 * (1.0 + x.abs()) {
+            x = next;
+            break;
+        }
+        x = next;
+    }
+    x
+}
+
+/// Convex polygon vertices of a box or polygon, counter-clockwise.
+fn ccw_vertices(g: &Geometry) -> Vec<P> {
+    let mut v = match g {
+        Geometry::Box { lo, hi } => vec![*lo, [hi[0], lo[1]], *hi, [lo[0], hi[1]]],
+        Geometry::Polygon { vertices } => vertices.clone(),
+        Geometry::Ellipse { .. } => Vec::new(),
+    };
+    let n = v.len();
+    let area: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (v[i], v[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    if area < 0.0 {
+        v.reverse();
+    }
+    v
+}
+
+/// `argmin_{p ∈ C} |a - p| + |p - b|` over a convex city `C`.
+///
+/// When the segment `a`–`b` meets the city every point of the chord is
+/// optimal; the one returned is the chord point nearest the city's centre
+/// (the deepest, which leaves room for an inset). Otherwise the optimum is
+/// on the boundary: golden-section search over the boundary angle of an
+/// ellipse (bracketed by the directions of `a` and `b`), or the reflection
+/// rule edge by edge for boxes and polygons.
+pub fn best_point(g: &Geometry, a: P, b: P) -> P {
+    match g {
+        Geometry::Ellipse {
+            center,
+            axes,
+            angle,
+        } => {
+            let (ax, ay) = (axes[0].abs(), axes[1].abs());
+            if ax.max(ay) <= 1e-300 {
+                return *center;
+            }
+            let (ax, ay) = (ax.max(1e-12 * ax.max(ay)), ay.max(1e-12 * ax.max(ay)));
+            let (s, c) = angle.sin_cos();
+            let to_u = |p: P| -> P {
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                [(c * dx + s * dy) / ax, (-s * dx + c * dy) / ay]
+            };
+            let from_u = |u: P| -> P {
+                let (x, y) = (u[0] * ax, u[1] * ay);
+                [center[0] + c * x - s * y, center[1] + s * x + c * y]
+            };
+            let (ua, ub) = (to_u(a), to_u(b));
+            // |ua + t (ub - ua)|² = 1.
+            let d = [ub[0] - ua[0], ub[1] - ua[1]];
+            let qa = d[0] * d[0] + d[1] * d[1];
+            let qb = ua[0] * d[0] + ua[1] * d[1];
+            let qc = ua[0] * ua[0] + ua[1] * ua[1] - 1.0;
+            if qa <= 1e-300 {
+                if qc <= 0.0 {
+                    return a;
+                }
+            } else {
+                let disc = qb * qb - qa * qc;
+                if disc >= 0.0 {
+                    let r = disc.sqrt();
+                    let (t0, t1) = ((-qb - r) / qa, (-qb + r) / qa);
+                    let (lo, hi) = (t0.max(0.0), t1.min(1.0));
+                    if lo <= hi {
+                        let t = (-qb / qa).clamp(lo, hi);
+                        return from_u([ua[0] + t * d[0], ua[1] + t * d[1]]);
+                    }
+                }
+            }
+            let tha = ua[1].atan2(ua[0]);
+            let thb = ub[1].atan2(ub[0]);
+            let mut span = thb - tha;
+            while span > std::f64::consts::PI {
+                span -= 2.0 * std::f64::consts::PI;
+            }
+            while span < -std::f64::consts::PI {
+                span += 2.0 * std::f64::consts::PI;
+            }
+            let (lo, hi) = if ax == ay {
+                // A disk: the optimum lies on the arc facing both ends.
+                let pad = 1e-9;
+                if span >= 0.0 {
+                    (tha - pad, tha + span + pad)
+                } else {
+                    (tha + span - pad, tha + pad)
+                }
+            } else {
+                // An elongated ellipse: the parameter angle can lie off
+                // that arc; bracket the best of 48 samples.
+                let m = 48;
+                let h = 2.0 * std::f64::consts::PI / m as f64;
+                let (k, _) = (0..m)
+                    .map(|k| {
+                        let th = k as f64 * h;
+                        (k, via(a, from_u([th.cos(), th.sin()]), b))
+                    })
+                    .fold(
+                        (0, f64::INFINITY),
+                        |acc, x| if x.1 < acc.1 { x } else { acc },
+                    );
+                (k as f64 * h - h, k as f64 * h + h)
+            };
+            let th = boundary_newton(lo, hi, |th| {
+                let (sn, cs) = th.sin_cos();
+                let p = from_u([cs, sn]);
+                // p'(θ) and p''(θ) = -(p - centre)
+                let (tx, ty) = (-sn * ax, cs * ay);
+                let t = [c * tx - s * ty, s * tx + c * ty];
+                let pc = [p[0] - center[0], p[1] - center[1]];
+                let tt = t[0] * t[0] + t[1] * t[1];
+                let mut f = 0.0;
+                let mut d1 = 0.0;
+                let mut d2 = 0.0;
+                for q in [a, b] {
+                    let w = [p[0] - q[0], p[1] - q[1]];
+                    let g = (w[0] * w[0] + w[1] * w[1]).sqrt().max(1e-300);
+                    let g1 = (t[0] * w[0] + t[1] * w[1]) / g;
+                    f += g;
+                    d1 += g1;
+                    d2 += (tt - (pc[0] * w[0] + pc[1] * w[1])) / g - g1 * g1 / g;
+                }
+                (f, d1, d2)
+            });
+            from_u([th.cos(), th.sin()])
+        }
+        Geometry::Box { .. } | Geometry::Polygon { .. } => {
+            let v = ccw_vertices(g);
+            let n = v.len();
+            if n == 0 {
+                return order::center(g);
+            }
+            if n < 3 {
+                // A point or a segment: the reflection rule on its edge(s).
+                return edge_best(v[0], v[n - 1], a, b);
+            }
+            // Cyrus–Beck clipping of a + t (b - a) against the inward
+            // half-planes.
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let (mut lo, mut hi) = (0.0f64, 1.0f64);
+            for i in 0..n {
+                let (e0, e1) = (v[i], v[(i + 1) % n]);
+                // inward normal of a ccw edge
+                let nrm = [-(e1[1] - e0[1]), e1[0] - e0[0]];
+                let num = nrm[0] * (a[0] - e0[0]) + nrm[1] * (a[1] - e0[1]);
+                let den = nrm[0] * d[0] + nrm[1] * d[1];
+                if den.abs() <= 1e-300 {
+                    if num < 0.0 {
+                        lo = 1.0;
+                        hi = 0.0;
+                    }
+                } else {
+                    let t = -num / den;
+                    if den > 0.0 {
+                        lo = lo.max(t);
+                    } else {
+                        hi = hi.min(t);
+                    }
+                }
+            }
+            if lo <= hi {
+                // Chord point nearest the centroid.
+                let c = order::center(g);
+                let qa = d[0] * d[0] + d[1] * d[1];
+                let t = if qa > 1e-300 {
+                    (((c[0] - a[0]) * d[0] + (c[1] - a[1]) * d[1]) / qa).clamp(lo, hi)
+                } else {
+                    0.0
+                };
+                return lerp(a, b, t);
+            }
+            let mut best = (f64::INFINITY, v[0]);
+            for i in 0..n {
+                let p = edge_best(v[i], v[(i + 1) % n], a, b);
+                let f = via(a, p, b);
+                if f < best.0 {
+                    best = (f, p);
+                }
+            }
+            best.1
+        }
+    }
+}
+
+/// `argmin |a - p| + |p - b|` for `p` on the segment `e0`–`e1` (convex
+/// along the edge line: the unconstrained minimiser by reflection, then
+/// clamped).
+fn edge_best(e0: P, e1: P, a: P, b: P) -> P {
+    let d = [e1[0] - e0[0], e1[1] - e0[1]];
+    let len = d[0].hypot(d[1]);
+    if len <= 1e-300 {
+        return e0;
+    }
+    let u = [d[0] / len, d[1] / len];
+    let nrm = [-u[1], u[0]];
+    let sa = nrm[0] * (a[0] - e0[0]) + nrm[1] * (a[1] - e0[1]);
+    let sb = nrm[0] * (b[0] - e0[0]) + nrm[1] * (b[1] - e0[1]);
+    let along = |p: P| u[0] * (p[0] - e0[0]) + u[1] * (p[1] - e0[1]);
+    let (pa, pb) = (along(a), along(b));
+    let s = if (sa.abs() + sb.abs()) <= 1e-300 {
+        0.5 * (pa + pb)
+    } else {
+        let (sa, sb) = (sa.abs(), sb.abs());
+        // Opposite sides or reflected: the crossing of the line a–b' with
+        // the edge line.
+        pa + (pb - pa) * sa / (sa + sb)
+    };
+    let s = s.clamp(0.0, len);
+    [e0[0] + s * u[0], e0[1] + s * u[1]]
+}
+
+/// A radius of a ball around `center(g)` containing the city.
+fn circumradius(g: &Geometry) -> f64 {
+    match g {
+        Geometry::Ellipse { axes, .. } => axes[0].abs().max(axes[1].abs()),
+        _ => {
+            let c = order::center(g);
+            ccw_vertices(g)
+                .iter()
+                .map(|&v| dist(v, c))
+                .fold(0.0, f64::max)
+        }
+    }
+}
+
+/// The cities, the ends of the walk and the forbidden sets of one tour
+/// problem, with what the searches precompute.
+pub struct Instance {
+    pub start: P,
+    pub end: P,
+    pub cities: Vec<Geometry>,
+    pub obstacles: Vec<Geometry>,
+    /// A free point inside each city ([`order::anchors`]).
+    pub anchors: Vec<P>,
+    /// `excess[u][v]`: extra length of the obstacle-aware surrogate path
+    /// over the straight one between nodes `u`, `v` (0 = start,
+    /// `1..=n` cities, `n + 1` = end); empty without obstacles.
+    excess: Vec<Vec<f64>>,
+    centers: Vec<P>,
+    radius: Vec<f64>,
+}
+
+impl Instance {
+    /// An instance without forbidden sets.
+    pub fn new(start: P, end: P, cities: Vec<Geometry>) -> Instance {
+        Instance::with_obstacles(start, end, cities, Vec::new(), None)
+    }
+
+    /// An instance with forbidden sets. `surrogate`, when given, must be
+    /// built on the points `[start, anchors…, end]` (as
+    /// [`super::guess::seed_with_order`] does); otherwise it is built here.
+    pub fn with_obstacles(
+        start: P,
+        end: P,
+        cities: Vec<Geometry>,
+        obstacles: Vec<Geometry>,
+        surrogate: Option<&Surrogate>,
+    ) -> Instance {
+        let anchors = order::anchors(&cities, &obstacles);
+        let n = cities.len();
+        let excess = if obstacles.is_empty() {
+            Vec::new()
+        } else {
+            let own;
+            let sur = match surrogate {
+                Some(s) if s.points.len() == n + 2 => s,
+                _ => {
+                    let mut pts = vec![start];
+                    pts.extend(anchors.iter().copied());
+                    pts.push(end);
+                    own = Surrogate::new(pts, &obstacles);
+                    &own
+                }
+            };
+            (0..n + 2)
+                .map(|u| {
+                    (0..n + 2)
+                        .map(|v| (sur.cost[u][v] - dist(sur.points[u], sur.points[v])).max(0.0))
+                        .collect()
+                })
+                .collect()
+        };
+        let centers = cities.iter().map(order::center).collect();
+        let radius = cities.iter().map(circumradius).collect();
+        Instance {
+            start,
+            end,
+            cities,
+            obstacles,
+            anchors,
+            excess,
+            centers,
+            radius,
+        }
+    }
+
+    /// Number of cities.
+    pub fn len(&self) -> usize {
+        self.cities.len()
+    }
+
+    /// Whether there are no cities.
+    pub fn is_empty(&self) -> bool {
+        self.cities.is_empty()
+    }
+
+    fn excess(&self, u: usize, v: usize) -> f64 {
+        if self.excess.is_empty() {
+            0.0
+        } else {
+            self.excess[u][v]
+        }
+    }
+
+    fn free(&self, p: P) -> bool {
+        !self.obstacles.iter().any(|o| contains(o, p))
+    }
+
+    /// [`best_point`] kept outside the forbidden sets: a blocked optimum is
+    /// pulled toward the city's free anchor.
+    fn city_point(&self, city: usize, a: P, b: P) -> P {
+        let p = best_point(&self.cities[city], a, b);
+        if self.obstacles.is_empty() || self.free(p) {
+            return p;
+        }
+        let q = self.anchors[city];
+        if !self.free(q) {
+            return q;
+        }
+        // Largest t with lerp(q, p, t) free (bisection).
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..40 {
+            let m = 0.5 * (lo + hi);
+            if self.free(lerp(q, p, m)) {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        lerp(q, p, lo)
+    }
+}
+
+/// A tour: the visited cities in order and one waypoint per visit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tour {
+    /// Indices into [`Instance::cities`], in visiting order.
+    pub order: Vec<usize>,
+    /// The waypoint of each visit (same length as `order`).
+    pub waypoints: Vec<P>,
+    /// `start → waypoints → end` length, obstacle detours estimated by the
+    /// surrogate's excess (exactly the straight length without obstacles).
+    pub length: f64,
+}
+
+/// Caps of the searches. Deterministic for a given instance unless the
+/// time limit cuts a search short.
+#[derive(Clone, Debug)]
+pub struct SearchOptions {
+    /// Kicks of the iterated local search (0 = local search only).
+    pub kicks: usize,
+    /// Wall-clock cap on the whole search.
+    pub time_limit: Duration,
+    /// Seed of the kicks' pseudo-random numbers.
+    pub seed: u64,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        SearchOptions {
+            kicks: 200,
+            time_limit: Duration::from_millis(1000),
+            seed: 0x7167_7863,
+        }
+    }
+}
+
+/// splitmix64.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// The working state of a search: order and waypoints.
+#[derive(Clone)]
+struct State<'a> {
+    inst: &'a Instance,
+    seq: Vec<usize>,
+    wp: Vec<P>,
+}
+
+impl<'a> State<'a> {
+    fn new(inst: &'a Instance, seq: Vec<usize>) -> State<'a> {
+        let wp = seq.iter().map(|&c| inst.anchors[c]).collect();
+        State { inst, seq, wp }
+    }
+
+    fn n(&self) -> isize {
+        self.seq.len() as isize
+    }
+
+    /// Surrogate node of position `p` (-1 = start, n = end).
+    fn node(&self, p: isize) -> usize {
+        if p < 0 {
+            0
+        } else if p >= self.n() {
+            self.inst.len() + 1
+        } else {
+            self.seq[p as usize] + 1
+        }
+    }
+
+    fn pt(&self, p: isize) -> P {
+        if p < 0 {
+            self.inst.start
+        } else if p >= self.n() {
+            self.inst.end
+        } else {
+            self.wp[p as usize]
+        }
+    }
+
+    /// Leg `k`: from position `k - 1` to position `k`.
+    fn leg(&self, k: isize) -> f64 {
+        dist(self.pt(k - 1), self.pt(k)) + self.inst.excess(self.node(k - 1), self.node(k))
+    }
+
+    fn length(&self) -> f64 {
+        (0..=self.n()).map(|k| self.leg(k)).sum()
+    }
+
+    /// Re-solves the waypoint at `p`; returns how far it moved.
+    fn solve_at(&mut self, p: usize) -> f64 {
+        let (a, b) = (self.pt(p as isize - 1), self.pt(p as isize + 1));
+        let q = self.inst.city_point(self.seq[p], a, b);
+        let old = self.wp[p];
+        if via(a, q, b) < via(a, old, b) {
+            self.wp[p] = q;
+            dist(q, old)
+        } else {
+            0.0
+        }
+    }
+
+    /// Coordinate updates spreading from `start` positions while waypoints
+    /// move by more than `tol`.
+    fn reopt_local(&mut self, start: &[usize]) {
+        let n = self.seq.len();
+        if n == 0 {
+            return;
+        }
+        let tol = 1e-10 * (1.0 + self.scale());
+        let mut queued = vec![false; n];
+        let mut queue: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+        for &p in start {
+            if p < n && !queued[p] {
+                queued[p] = true;
+                queue.push_back(p);
+            }
+        }
+        let mut budget = 200 * n + 1000;
+        while let Some(p) = queue.pop_front() {
+            queued[p] = false;
+            budget -= 1;
+            if budget == 0 {
+                break;
+            }
+            if self.solve_at(p) > tol {
+                for q in [p.wrapping_sub(1), p + 1] {
+                    if q < n && !queued[q] {
+                        queued[q] = true;
+                        queue.push_back(q);
+                    }
+                }
+            }
+        }
+    }
+
+    fn scale(&self) -> f64 {
+        dist(self.inst.start, self.inst.end)
+            + self.wp.first().map_or(0.0, |&w| dist(w, self.inst.start))
+    }
+
+    /// Full cyclic coordinate descent until the relative change of the
+    /// length falls below `1e-9` (forward and backward sweeps).
+    fn reopt_full(&mut self) {
+        let n = self.seq.len();
+        let mut last = self.length();
+        for sweep in 0..5000 {
+            if sweep % 2 == 0 {
+                for p in 0..n {
+                    self.solve_at(p);
+                }
+            } else {
+                for p in (0..n).rev() {
+                    self.solve_at(p);
+                }
+            }
+            let now = self.length();
+            if last - now <= 1e-9 * now.max(1e-300) {
+                break;
+            }
+            last = now;
+        }
+    }
+
+    fn eps(&self) -> f64 {
+        1e-10 * (1.0 + self.length().abs())
+    }
+
+    /// One pass of 2-opt moves (first improvement, each evaluated with the
+    /// four waypoints at the changed legs re-optimised). True if improved.
+    fn two_opt_pass(&mut self, deadline: Instant) -> bool {
+        let n = self.seq.len();
+        let mut improved = false;
+        if n < 2 {
+            return false;
+        }
+        let eps = self.eps();
+        for i in 0..n {
+            if Instant::now() > deadline {
+                break;
+            }
+            for j in i + 1..n {
+                let (ii, jj) = (i as isize, j as isize);
+                let fixed = dist(self.pt(ii - 1), self.pt(jj))
+                    + self.inst.excess(self.node(ii - 1), self.node(jj))
+                    + dist(self.pt(ii), self.pt(jj + 1))
+                    + self.inst.excess(self.node(ii), self.node(jj + 1))
+                    - self.leg(ii)
+                    - self.leg(jj + 1);
+                // What re-optimising the four waypoints may gain: each one's
+                // detour over its new neighbours (exact for one waypoint
+                // alone; doubled as a heuristic for joint moves), capped by
+                // the rigorous 4 × radius per waypoint.
+                let slack = |a: P, w: P, b: P| via(a, w, b) - dist(a, b);
+                let (wa, wb, wc, wd) = (self.pt(ii - 1), self.pt(ii), self.pt(jj), self.pt(jj + 1));
+                let mut heur = slack(wb, wc, self.pt(jj - 1)) + slack(self.pt(ii + 1), wb, wd);
+                if ii >= 1 {
+                    heur += slack(self.pt(ii - 2), wa, wc);
+                }
+                if jj + 1 < n as isize {
+                    heur += slack(wb, wd, self.pt(jj + 2));
+                }
+                let rigorous: f64 = [ii - 1, ii, jj, jj + 1]
+                    .iter()
+                    .filter(|&&p| p >= 0 && p < n as isize)
+                    .map(|&p| 4.0 * self.inst.radius[self.seq[p as usize]])
+                    .sum();
+                let bound = (2.0 * heur).min(rigorous);
+                if fixed - bound >= -eps {
+                    continue;
+                }
+                if let Some(delta) = self.two_opt_delta(i, j) {
+                    if delta.0 < -eps {
+                        self.seq[i..=j].reverse();
+                        self.wp[i..=j].reverse();
+                        for (p, q) in delta.1 {
+                            self.wp[p] = q;
+                        }
+                        let around: Vec<usize> =
+                            [i.wrapping_sub(1), i, j, j + 1].into_iter().collect();
+                        self.reopt_local(&around);
+                        improved = true;
+                    }
+                }
+            }
+        }
+        improved
+    }
+
+    /// Length change of reversing `i..=j` with the waypoints at positions
+    /// `i-1, i, j, j+1` re-optimised (two sweeps), and those waypoints.
+    #[allow(clippy::type_complexity)]
+    fn two_opt_delta(&self, i: usize, j: usize) -> Option<(f64, Vec<(usize, P)>)> {
+        let n = self.seq.len() as isize;
+        let (ii, jj) = (i as isize, j as isize);
+        let map = |p: isize| -> isize {
+            if p >= ii && p <= jj {
+                ii + jj - p
+            } else {
+                p
+            }
+        };
+        let mut over: Vec<(usize, P)> = Vec::with_capacity(4);
+        let npt = |over: &Vec<(usize, P)>, p: isize| -> P {
+            if p >= 0 && p < n {
+                if let Some(&(_, q)) = over.iter().find(|o| o.0 as isize == p) {
+                    return q;
+                }
+            }
+            self.pt(map(p))
+        };
+        let nnode = |p: isize| self.node(map(p));
+        let mut reo: Vec<isize> = [ii - 1, ii, jj, jj + 1]
+            .into_iter()
+            .filter(|&p| p >= 0 && p < n)
+            .collect();
+        reo.dedup();
+        for _ in 0..2 {
+            for &p in &reo {
+                let (a, b) = (npt(&over, p - 1), npt(&over, p + 1));
+                let cur = npt(&over, p);
+                let c = nnode(p) - 1;
+                let q = self.inst.city_point(c, a, b);
+                if via(a, q, b) < via(a, cur, b) {
+                    match over.iter_mut().find(|o| o.0 as isize == p) {
+                        Some(o) => o.1 = q,
+                        None => over.push((p as usize, q)),
+                    }
+                }
+            }
+        }
+        let mut legs: Vec<isize> = [ii - 1, ii, ii + 1, jj, jj + 1, jj + 2]
+            .into_iter()
+            .filter(|&k| k >= 0 && k <= n)
+            .collect();
+        legs.sort_unstable();
+        legs.dedup();
+        let new: f64 = legs
+            .iter()
+            .map(|&k| {
+                dist(npt(&over, k - 1), npt(&over, k)) + self.inst.excess(nnode(k - 1), nnode(k))
+            })
+            .sum();
+        let old: f64 = legs.iter().map(|&k| self.leg(k)).sum();
+        Some((new - old, over))
+    }
+
+    /// One pass of or-opt moves: segments of 1–3 visits moved (either
+    /// direction) to their best gap; a single moved visit gets its waypoint
+    /// re-optimised for the new gap. True if improved.
+    fn or_opt_pass(&mut self, deadline: Instant) -> bool {
+        let mut improved = false;
+        for len in 1..=3usize {
+            let mut i = 0;
+            while i + len <= self.seq.len() {
+                if Instant::now() > deadline {
+                    return improved;
+                }
+                if self.seq.len() > len && self.or_opt_at(i, len) {
+                    improved = true;
+                }
+                i += 1;
+            }
+        }
+        improved
+    }
+
+    fn or_opt_at(&mut self, i: usize, len: usize) -> bool {
+        let n = self.n();
+        let eps = self.eps();
+        let (ii, ll) = (i as isize, len as isize);
+        let (pp, nn) = (ii - 1, ii + ll);
+        let gain = self.leg(ii) + self.leg(nn)
+            - dist(self.pt(pp), self.pt(nn))
+            - self.inst.excess(self.node(pp), self.node(nn));
+        let (s0, s1) = (ii, ii + ll - 1);
+        let mut best: Option<(f64, isize, bool, P)> = None;
+        for g in -1..n {
+            if g >= pp && g <= s1 {
+                continue;
+            }
+            let (u, v) = (g, g + 1);
+            let (wu, wv) = (self.pt(u), self.pt(v));
+            let (nu, nv) = (self.node(u), self.node(v));
+            let base = dist(wu, wv) + self.inst.excess(nu, nv);
+            if len == 1 {
+                let c = self.seq[i];
+                let lb = via(wu, self.inst.centers[c], wv) - 2.0 * self.inst.radius[c];
+                let ex = self.inst.excess(nu, c + 1) + self.inst.excess(c + 1, nv);
+                if lb + ex - base >= gain - eps {
+                    continue;
+                }
+                let q = self.inst.city_point(c, wu, wv);
+                let ins = via(wu, q, wv) + ex - base;
+                let d = ins - gain;
+                if d < -eps && best.as_ref().is_none_or(|b| d < b.0) {
+                    best = Some((d, g, false, q));
+                }
+            } else {
+                for rev in [false, true] {
+                    let (first, last) = if rev { (s1, s0) } else { (s0, s1) };
+                    let ins = dist(wu, self.pt(first))
+                        + self.inst.excess(nu, self.node(first))
+                        + dist(self.pt(last), wv)
+                        + self.inst.excess(self.node(last), nv)
+                        - base;
+                    let d = ins - gain;
+                    if d < -eps && best.as_ref().is_none_or(|b| d < b.0) {
+                        best = Some((d, g, rev, [0.0; 2]));
+                    }
+                }
+            }
+        }
+        let Some((_, g, rev, q)) = best else {
+            return false;
+        };
+        let mut seg: Vec<(usize, P)> = (i..i + len).map(|k| (self.seq[k], self.wp[k])).collect();
+        if len == 1 {
+            seg[0].1 = q;
+        }
+        if rev {
+            seg.reverse();
+        }
+        let mut rest: Vec<(usize, P)> = (0..self.seq.len())
+            .filter(|k| *k < i || *k >= i + len)
+            .map(|k| (self.seq[k], self.wp[k]))
+            .collect();
+        // Gap after position g of the old tour, in the rest's indexing.
+        let at = if g < ii {
+            (g + 1) as usize
+        } else {
+            (g + 1) as usize - len
+        };
+        rest.splice(at..at, seg);
+        self.seq = rest.iter().map(|x| x.0).collect();
+        self.wp = rest.iter().map(|x| x.1).collect();
+        // The old neighbours P, N were rest positions i - 1, i.
+        let shifted = |x: usize| if x < at { x } else { x + len };
+        let mut around: Vec<usize> = (at.saturating_sub(1)..at + len + 1).collect();
+        if i > 0 {
+            around.push(shifted(i - 1));
+        }
+        around.push(shifted(i));
+        self.reopt_local(&around);
+        true
+    }
+
+    /// 2-opt and or-opt passes until neither improves (or the deadline).
+    fn local_search(&mut self, deadline: Instant) {
+        for _ in 0..1000 {
+            let a = self.two_opt_pass(deadline);
+            let b = self.or_opt_pass(deadline);
+            if !(a || b) || Instant::now() > deadline {
+                break;
+            }
+        }
+        self.reopt_full();
+    }
+
+    fn tour(&self) -> Tour {
+        Tour {
+            order: self.seq.clone(),
+            waypoints: self.wp.clone(),
+            length: self.length(),
+        }
+    }
+
+    /// Double bridge `A B C D → A C B D` (a segment reversal for short
+    /// tours).
+    fn kick(&mut self, rng: &mut Rng) {
+        let n = self.seq.len();
+        if n < 3 {
+            return;
+        }
+        if n < 8 {
+            let i = rng.below(n - 1);
+            let j = i + 1 + rng.below(n - 1 - i);
+            self.seq[i..=j].reverse();
+            self.wp[i..=j].reverse();
+        } else {
+            let mut c = [
+                1 + rng.below(n - 1),
+                1 + rng.below(n - 1),
+                1 + rng.below(n - 1),
+            ];
+            c.sort_unstable();
+            if c[0] == c[1] || c[1] == c[2] {
+                let i = rng.below(n - 1);
+                let j = i + 1 + rng.below(n - 1 - i);
+                self.seq[i..=j].reverse();
+                self.wp[i..=j].reverse();
+            } else {
+                let mut s = self.seq[..c[0]].to_vec();
+                s.extend_from_slice(&self.seq[c[1]..c[2]]);
+                s.extend_from_slice(&self.seq[c[0]..c[1]]);
+                s.extend_from_slice(&self.seq[c[2]..]);
+                let mut w = self.wp[..c[0]].to_vec();
+                w.extend_from_slice(&self.wp[c[1]..c[2]]);
+                w.extend_from_slice(&self.wp[c[0]..c[1]]);
+                w.extend_from_slice(&self.wp[c[2]..]);
+                self.seq = s;
+                self.wp = w;
+            }
+        }
+        self.reopt_full();
+    }
+
+    /// Cheapest insertion of `city`: `(added length, gap g, waypoint)`
+    /// (inserted after position `g`).
+    fn best_insertion(&self, city: usize) -> (f64, isize, P) {
+        let mut best = (f64::INFINITY, -1, self.inst.anchors[city]);
+        let c = city + 1;
+        for g in -1..self.n() {
+            let (wu, wv) = (self.pt(g), self.pt(g + 1));
+            let (nu, nv) = (self.node(g), self.node(g + 1));
+            let base = dist(wu, wv) + self.inst.excess(nu, nv);
+            let ex = self.inst.excess(nu, c) + self.inst.excess(c, nv);
+            let lb = via(wu, self.inst.centers[city], wv) - 2.0 * self.inst.radius[city] + ex;
+            if lb - base >= best.0 {
+                continue;
+            }
+            let q = self.inst.city_point(city, wu, wv);
+            let d = via(wu, q, wv) + ex - base;
+            if d < best.0 {
+                best = (d, g, q);
+            }
+        }
+        best
+    }
+
+    fn insert(&mut self, city: usize, g: isize, q: P) {
+        let at = (g + 1) as usize;
+        self.seq.insert(at, city);
+        self.wp.insert(at, q);
+        self.reopt_local(&[at.wrapping_sub(1), at, at + 1]);
+    }
+
+    fn remove(&mut self, pos: usize) {
+        self.seq.remove(pos);
+        self.wp.remove(pos);
+        self.reopt_local(&[pos.wrapping_sub(1), pos]);
+    }
+}
+
+/// The waypoints minimising the length of `start → order → end` (cyclic
+/// coordinate updates to a relative change of `1e-9`), starting from the
+/// cities' anchors.
+pub fn optimize_waypoints(inst: &Instance, order: &[usize]) -> Tour {
+    let order: Vec<usize> = order.iter().copied().filter(|&c| c < inst.len()).collect();
+    let mut s = State::new(inst, order);
+    s.reopt_full();
+    s.tour()
+}
+
+/// Length of `start → waypoints → end` with the instance's detour excess
+/// (the [`Tour::length`] of any order and waypoints).
+pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
+    let s = State {
+        inst,
+        seq: order.to_vec(),
+        wp: waypoints.to_vec(),
+    };
+    s.length()
+}
+
+/// The order search on the close-enough length, from `init` (e.g. the
+/// centre-based [`order::best_order`]; its indices are cities, `0..n`):
+/// 2-opt / or-opt with waypoint re-optimisation to a local optimum, then
+/// `opts.kicks` double-bridge kicks each followed by the local search,
+/// keeping improvements.
+pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
+    let t0 = Instant::now();
+    let deadline = t0 + opts.time_limit;
+    let mut seq: Vec<usize> = init.iter().copied().filter(|&c| c < inst.len()).collect();
+    let mut seen = vec![false; inst.len()];
+    seq.retain(|&c| !std::mem::replace(&mut seen[c], true));
+    for (c, s) in seen.iter().enumerate() {
+        if !s {
+            seq.push(c);
+        }
+    }
+    let mut cur = State::new(inst, seq);
+    cur.reopt_full();
+    cur.local_search(deadline);
+    ils(cur, opts, deadline).tour()
+}
+
+fn ils<'a>(cur: State<'a>, opts: &SearchOptions, deadline: Instant) -> State<'a> {
+    let mut rng = Rng(opts.seed);
+    let mut cur = cur;
+    let mut cur_len = cur.length();
+    for _ in 0..opts.kicks {
+        if Instant::now() > deadline || cur.seq.len() < 3 {
+            break;
+        }
+        let mut cand = cur.clone();
+        cand.kick(&mut rng);
+        cand.local_search(deadline);
+        let l = cand.length();
+        if l < cur_len - cur.eps() {
+            cur = cand;
+            cur_len = l;
+        }
+    }
+    cur
+}
+
+/// An orienteering tour: a subset of the cities and an order, maximising
+/// the total `scores` of the visited cities with [`Tour::length`] at most
+/// `budget`; `required` cities are always visited (a tour longer than the
+/// budget is returned when the required ones alone do not fit).
+///
+/// Greedy insertion by score per added length (re-shortening the tour by
+/// 2-opt / or-opt after every insertion), then `opts.kicks` rounds of:
+/// drop a few visited optional cities (deterministic pseudo-random), re-
+/// shorten, refill greedily, try swaps; keep the best by (score, -length).
+pub fn orienteering(
+    inst: &Instance,
+    scores: &[f64],
+    required: &[bool],
+    budget: f64,
+    opts: &SearchOptions,
+) -> Tour {
+    let t0 = Instant::now();
+    let deadline = t0 + opts.time_limit;
+    let n = inst.len();
+    let score = |c: usize| scores.get(c).copied().unwrap_or(0.0).max(0.0);
+    let req = |c: usize| required.get(c).copied().unwrap_or(false);
+    let must: Vec<usize> = (0..n).filter(|&c| req(c)).collect();
+    let cur = if must.is_empty() {
+        State::new(inst, Vec::new())
+    } else {
+        let t = search(
+            inst,
+            &must,
+            &SearchOptions {
+                kicks: opts.kicks.min(20),
+                time_limit: opts.time_limit / 4,
+                seed: opts.seed,
+            },
+        );
+        State {
+            inst,
+            seq: t.order,
+            wp: t.waypoints,
+        }
+    };
+    let total = |s: &State| s.seq.iter().map(|&c| score(c)).sum::<f64>();
+    let better = |a: &State, b: &State| {
+        let (sa, sb) = (total(a), total(b));
+        sa > sb + 1e-9 || ((sa - sb).abs() <= 1e-9 && a.length() < b.length() - 1e-9)
+    };
+    // Starts: greedy fills with a few score exponents, and fills from each
+    // of the 16 cities with the best score per detour forced in first (all
+    // of them when the tours are short).
+    let base = cur.clone();
+    let mut starts: Vec<State> = Vec::new();
+    for alpha in [1.0, 0.5, 2.0] {
+        let mut s = base.clone();
+        fill(&mut s, budget, &score, alpha, deadline);
+        starts.push(s);
+    }
+    let mut firsts: Vec<(f64, usize)> = (0..n)
+        .filter(|&c| !req(c) && score(c) > 0.0)
+        .filter_map(|c| {
+            let (add, _, _) = base.best_insertion(c);
+            (base.length() + add <= budget).then(|| (score(c) / add.max(1e-9), c))
+        })
+        .collect();
+    firsts.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    // Short tours are cheap to refill: try every first city then.
+    let small = starts.iter().map(|s| s.seq.len()).max().unwrap_or(0) <= 12;
+    let k = if small { firsts.len() } else { 16 };
+    for &(_, c) in firsts.iter().take(k) {
+        if Instant::now() > deadline {
+            break;
+        }
+        let mut s = base.clone();
+        let (_, g, q) = s.best_insertion(c);
+        s.insert(c, g, q);
+        fill(&mut s, budget, &score, 1.0, deadline);
+        starts.push(s);
+    }
+    let mut cur = starts
+        .into_iter()
+        .reduce(|a, b| if better(&b, &a) { b } else { a })
+        .unwrap_or(base);
+    swaps(&mut cur, budget, &score, &req, deadline);
+    let mut best = cur.clone();
+    let mut rng = Rng(opts.seed);
+    let mut stale = 0;
+    for it in 0..opts.kicks {
+        if Instant::now() > deadline {
+            break;
+        }
+        let mut cand = cur.clone();
+        let optional: Vec<usize> = (0..cand.seq.len()).filter(|&p| !req(cand.seq[p])).collect();
+        if optional.is_empty() && it > 0 {
+            break;
+        }
+        if rng.below(2) == 0 {
+            // A few scattered visits.
+            let drop = 1 + rng.below(3.min(optional.len().max(1)));
+            for _ in 0..drop {
+                let opt: Vec<usize> = (0..cand.seq.len()).filter(|&p| !req(cand.seq[p])).collect();
+                if opt.is_empty() {
+                    break;
+                }
+                let p = opt[rng.below(opt.len())];
+                cand.remove(p);
+            }
+        } else if !cand.seq.is_empty() {
+            // A run of consecutive visits.
+            let k = 1 + rng.below((cand.seq.len() / 3).max(2));
+            let at = rng.below(cand.seq.len());
+            let mut p = at.min(cand.seq.len() - 1);
+            for _ in 0..k {
+                if p >= cand.seq.len() {
+                    break;
+                }
+                if req(cand.seq[p]) {
+                    p += 1;
+                } else {
+                    cand.remove(p);
+                }
+            }
+        }
+        if rng.below(3) == 0 {
+            cand.kick(&mut rng);
+        }
+        cand.local_search(deadline);
+        let alpha = [1.0, 0.5, 1.5, 2.0][rng.below(4)];
+        fill(&mut cand, budget, &score, alpha, deadline);
+        swaps(&mut cand, budget, &score, &req, deadline);
+        stale += 1;
+        if cand.length() <= budget {
+            let (sc, su) = (total(&cand), total(&cur));
+            if better(&cand, &cur) || (sc >= su * 0.97 && rng.below(8) == 0) {
+                cur = cand;
+                if better(&cur, &best) {
+                    best = cur.clone();
+                    stale = 0;
+                }
+            }
+        }
+        if stale >= 30 {
+            cur = best.clone();
+            stale = 0;
+        }
+    }
+    best.tour()
+}
+
+/// Greedy insertion by `score^alpha` per added length while the budget
+/// allows.
+fn fill(s: &mut State, budget: f64, score: &dyn Fn(usize) -> f64, alpha: f64, deadline: Instant) {
+    loop {
+        if Instant::now() > deadline {
+            return;
+        }
+        let len = s.length();
+        let mut inside = vec![false; s.inst.len()];
+        for &c in &s.seq {
+            inside[c] = true;
+        }
+        let mut best: Option<(f64, usize, isize, P)> = None;
+        for (c, &done) in inside.iter().enumerate() {
+            if done || score(c) <= 0.0 {
+                continue;
+            }
+            let (add, g, q) = s.best_insertion(c);
+            if len + add > budget {
+                continue;
+            }
+            let ratio = score(c).powf(alpha) / add.max(1e-9);
+            if best.as_ref().is_none_or(|b| ratio > b.0) {
+                best = Some((ratio, c, g, q));
+            }
+        }
+        let Some((_, c, g, q)) = best else {
+            // Nothing fits: shorten and try once more.
+            let before = s.length();
+            s.local_search(deadline);
+            if s.length() < before - s.eps() {
+                continue;
+            }
+            return;
+        };
+        s.insert(c, g, q);
+    }
+}
+
+/// Replace a visited optional city by an unvisited one of higher score
+/// when the budget allows (best pair first), until none helps.
+fn swaps(
+    s: &mut State,
+    budget: f64,
+    score: &dyn Fn(usize) -> f64,
+    req: &dyn Fn(usize) -> bool,
+    deadline: Instant,
+) {
+    for _ in 0..s.inst.len() {
+        if Instant::now() > deadline {
+            return;
+        }
+        let mut inside = vec![false; s.inst.len()];
+        for &c in &s.seq {
+            inside[c] = true;
+        }
+        let mut best: Option<(f64, State)> = None;
+        for p in 0..s.seq.len() {
+            let c = s.seq[p];
+            if req(c) {
+                continue;
+            }
+            let mut r = s.clone();
+            r.remove(p);
+            let base = r.length();
+            for (u, &done) in inside.iter().enumerate() {
+                if done || score(u) <= score(c) + 1e-9 {
+                    continue;
+                }
+                let (add, g, q) = r.best_insertion(u);
+                if base + add > budget {
+                    continue;
+                }
+                let gain = score(u) - score(c);
+                if best.as_ref().is_none_or(|b| gain > b.0) {
+                    let mut t = r.clone();
+                    t.insert(u, g, q);
+                    best = Some((gain, t));
+                }
+            }
+        }
+        match best {
+            Some((_, t)) => {
+                *s = t;
+                fill(s, budget, score, 1.0, deadline);
+            }
+            None => return,
+        }
+    }
+}
+
+/// Waypoints pulled the fraction `inset` (clamped to `[0, 1]`) of the way
+/// toward each city's anchor, so a dwell can start strictly inside; the
+/// pull is shortened where the way crosses a forbidden set.
+pub fn inset(inst: &Instance, tour: &Tour, inset: f64) -> Vec<P> {
+    let f = inset.clamp(0.0, 1.0);
+    tour.order
+        .iter()
+        .zip(&tour.waypoints)
+        .map(|(&c, &w)| {
+            let a = inst.anchors[c];
+            let mut t = f;
+            while t > 1e-6
+                && !(inst.free(lerp(w, a, t)) && segment_free(&inst.obstacles, w, lerp(w, a, t)))
+            {
+                t *= 0.5;
+            }
+            if t <= 1e-6 {
+                w
+            } else {
+                lerp(w, a, t)
+            }
+        })
+        .collect()
+}
+
+/// The route `start → points… → end` as a polyline, each blocked leg
+/// replaced by a grid path around the forbidden sets pulled taut.
+pub fn polyline(inst: &Instance, points: &[P]) -> Vec<P> {
+    let mut out = vec![inst.start];
+    for leg in route(inst, points) {
+        out.extend(leg.into_iter().skip(1));
+    }
+    out
+}
+
+/// The legs of the route `start → points… → end` (`points.len() + 1`
+/// polylines, each from one point to the next): straight when free,
+/// otherwise a grid path around the forbidden sets pulled taut (straight
+/// again when no grid path exists).
+pub fn route(inst: &Instance, points: &[P]) -> Vec<Vec<P>> {
+    let mut all = vec![inst.start];
+    all.extend_from_slice(points);
+    all.push(inst.end);
+    let mut grid: Option<Grid> = None;
+    let mut legs = Vec::with_capacity(all.len() - 1);
+    for w in all.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if inst.obstacles.is_empty() || segment_free(&inst.obstacles, a, b) {
+            legs.push(vec![a, b]);
+            continue;
+        }
+        let g = grid.get_or_insert_with(|| Grid::new(&all, &inst.obstacles, 200));
+        let (d, pred) = g.dijkstra(a);
+        let tc = g.cell(b);
+        if !d[tc].is_finite() {
+            legs.push(vec![a, b]);
+            continue;
+        }
+        let mut cells = vec![tc];
+        let mut c = tc;
+        while pred[c] != usize::MAX {
+            c = pred[c];
+            cells.push(c);
+        }
+        cells.reverse();
+        let mut raw = vec![a];
+        raw.extend(cells.iter().skip(1).map(|&c| g.point(c)));
+        raw.push(b);
+        legs.push(order::shortcut(&inst.obstacles, &raw));
+    }
+    legs
+}
+
+/// Length of a polyline.
+pub fn polyline_length(p: &[P]) -> f64 {
+    p.windows(2).map(|w| dist(w[0], w[1])).sum()
+}
+
+/// The centre-based order of all cities ([`order::best_order`] on the
+/// surrogate between `start`, the anchors and `end`), as city indices.
+pub fn centre_order(inst: &Instance) -> Vec<usize> {
+    let n = inst.len();
+    let mut pts = vec![inst.start];
+    pts.extend(inst.anchors.iter().copied());
+    pts.push(inst.end);
+    let sur = Surrogate::new(pts, &inst.obstacles);
+    let ids: Vec<usize> = (1..=n).collect();
+    order::best_order(&sur.cost, 0, &ids, n + 1)
+        .into_iter()
+        .map(|c| c - 1)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `min f` over a fine polar/box sample of the city (brute force).
+    fn brute(g: &Geometry, a: P, b: P) -> f64 {
+        let (lo, hi) = order::bbox(g);
+        let mut best = f64::INFINITY;
+        let m = 800;
+        for i in 0..=m {
+            for j in 0..=m {
+                let p = [
+                    lo[0] + (hi[0] - lo[0]) * i as f64 / m as f64,
+                    lo[1] + (hi[1] - lo[1]) * j as f64 / m as f64,
+                ];
+                if order::phi(g, p) <= 0.0 {
+                    best = best.min(via(a, p, b));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn best_point_matches_brute_force_on_every_shape() {
+        let shapes = [
+            Geometry::Ellipse {
+                center: [1.0, 2.0],
+                axes: [1.0, 1.0],
+                angle: 0.0,
+            },
+            Geometry::Ellipse {
+                center: [0.5, -1.0],
+                axes: [2.0, 0.5],
+                angle: 0.7,
+            },
+            Geometry::Box {
+                lo: [-1.0, 0.0],
+                hi: [1.0, 0.5],
+            },
+            Geometry::Polygon {
+                vertices: vec![[0.0, 0.0], [2.0, 0.3], [1.0, 1.5]],
+            },
+        ];
+        let ends = [
+            ([-4.0, 3.0], [5.0, 4.0]),
+            ([-3.0, -3.0], [-3.5, -2.0]),
+            ([4.0, 0.0], [4.0, 0.0]),
+            ([-2.0, 1.0], [3.0, 1.2]),
+            ([0.0, 6.0], [0.1, -6.0]),
+        ];
+        for g in &shapes {
+            for &(a, b) in &ends {
+                let p = best_point(g, a, b);
+                assert!(order::phi(g, p) <= 1e-9, "{g:?}: {p:?} outside");
+                let f = via(a, p, b);
+                let bf = brute(g, a, b);
+                // The sample's optimum is feasible, so f must not exceed it
+                // by more than the sampling error of the boundary.
+                assert!(f <= bf + 1e-9, "{g:?} {a:?} {b:?}: {f} > sampled {bf}");
+                assert!(f >= bf - 0.02, "{g:?} {a:?} {b:?}: {f} << sampled {bf}");
+            }
+        }
+    }
+
+    #[test]
+    fn waypoints_of_a_fixed_order_are_coordinatewise_optimal() {
+        // Three unit disks on a line and one off it; the straight walk
+        // through the line touches each disk.
+        let d = |c: P, r: f64| Geometry::Ellipse {
+            center: c,
+            axes: [r, r],
+            angle: 0.0,
+        };
+        let cities = vec![
+            d([2.0, 0.5], 1.0),
+            d([4.0, -0.5], 1.0),
+            d([6.0, 3.0], 1.0),
+            d([8.0, 0.0], 0.5),
+        ];
+        let inst = Instance::new([0.0, 0.0], [10.0, 0.0], cities);
+        let t = optimize_waypoints(&inst, &[0, 1, 2, 3]);
+        // Exact: the detour to the third disk is a reflection problem; at
+        // least check optimality of each waypoint against its neighbours.
+        for k in 0..4 {
+            let a = if k == 0 {
+                inst.start
+            } else {
+                t.waypoints[k - 1]
+            };
+            let b = if k == 3 { inst.end } else { t.waypoints[k + 1] };
+            let q = best_point(&inst.cities[t.order[k]], a, b);
+            assert!(via(a, q, b) >= via(a, t.waypoints[k], b) - 1e-9);
+        }
+        // Shorter than through the centres, longer than the straight line.
+        let centres: Vec<P> = (0..4).map(|k| order::center(&inst.cities[k])).collect();
+        assert!(t.length < tour_length(&inst, &[0, 1, 2, 3], &centres) - 1.0);
+        assert!(t.length > 10.0);
+    }
+}

@@ -1,0 +1,168 @@
+//! Catalog examples and a benchmark subset solved end to end by `tgxc
+//! solve` and judged by the exact verifier (issues 5 and 6).
+//!
+//! Each test asserts the exit code 0 (verified) and the objective against
+//! an exact optimum where one is known (the OP example by enumeration, the
+//! Chao budget and rotatingDiamonds1 by their published best values), or
+//! against the value this code reaches today as a regression bound where
+//! none is published (fastCEMTSPFN, KTSP example). Catalog models that do
+//! not verify yet are listed in the README ("Known gaps").
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tgxc-catalog-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Runs `tgxc solve` and returns the parsed solution.json after asserting
+/// the exit code 0 (a verified solution).
+fn solve_verified(model: &Path, data: &Path, out: &Path) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(model)
+        .arg("--data")
+        .arg(data)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .output()
+        .expect("run tgxc");
+    let text = std::fs::read_to_string(out.join("solution.json")).unwrap_or_default();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}: stderr {}\nstdout {}",
+        model.display(),
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let v: serde_json::Value = serde_json::from_str(&text).expect("solution.json parses");
+    assert_eq!(v["verified"], true);
+    // Every functional's exact value holds its bound.
+    for f in v["functionals"].as_array().expect("functionals") {
+        assert_eq!(f["holds"], true, "{f}");
+    }
+    v
+}
+
+fn example(name: &str) -> serde_json::Value {
+    example_with(name, name)
+}
+
+fn example_with(name: &str, data: &str) -> serde_json::Value {
+    let out = tmp(name);
+    solve_verified(
+        &root().join(format!("examples/{name}.tgx")),
+        &root().join(format!("examples/data/{data}.json")),
+        &out,
+    )
+}
+
+fn benchmark(model: &str, kind: &str, file: &str) -> serde_json::Value {
+    let out = tmp(&file.replace('/', "_"));
+    let data = out.join("data.json");
+    let bench = std::env::var("TGX_BENCHMARKS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root().join("bench/data"));
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("convert")
+        .arg(bench.join(file))
+        .args(["--kind", kind, "-o"])
+        .arg(&data)
+        .output()
+        .expect("run tgxc convert");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    solve_verified(&root().join(model), &data, &out.join("run"))
+}
+
+fn objective(v: &serde_json::Value) -> f64 {
+    v["objective"].as_f64().expect("objective")
+}
+
+/// The paper's §6 problem (ℓ2 bounds, 11 ellipses, 2 obstacles, one
+/// overlapping a city): no published optimum; 32.882 is today's value
+/// (CasADi + IPOPT on the same phased problem: see bench/results/phased.md).
+#[test]
+fn fast_cemtspfn_2_verifies() {
+    let v = example("fast_cemtspfn_2");
+    let tf = objective(&v);
+    assert!(tf <= 33.2, "tf = {tf}");
+    assert_eq!(v["order"].as_array().map(Vec::len), Some(11));
+}
+
+/// ℓ∞ bounds on the same kind of data.
+#[test]
+fn fast_cemtspfn_1_verifies() {
+    let v = example("fast_cemtspfn_1");
+    let tf = objective(&v);
+    assert!(tf <= 29.9, "tf = {tf}");
+}
+
+/// Orienteering example: 48.1 is the exact optimum (enumeration of all
+/// subsets with an exact open-path DP; the next best subset scores 47.2).
+#[test]
+fn op_example_reaches_the_exact_optimum() {
+    let v = example("op");
+    let score = objective(&v);
+    assert!((score - 48.1).abs() < 1e-6, "score {score}");
+}
+
+#[test]
+fn op_with_neighbourhoods_and_return_verifies() {
+    let v = example("op_nbd");
+    assert!(objective(&v) >= 12.7 - 1e-6, "{}", objective(&v));
+}
+
+/// Kinematic TSP example (double integrator, ‖v‖ ≤ 3, ‖a‖ ≤ 1.5).
+#[test]
+fn ktsp_example_verifies() {
+    let v = example("ktsp");
+    let tf = objective(&v);
+    assert!(tf <= 12.7, "tf = {tf}");
+}
+
+/// CETSP in its smooth minimum-time form on the example data.
+#[test]
+fn cetsp_time_example_verifies() {
+    let v = example_with("cetsp_time", "cetsp");
+    let tf = objective(&v);
+    assert!(tf <= 27.85, "tour length {tf}");
+}
+
+/// Issue 6 CI subset: rotatingDiamonds1 within 1% of its best known
+/// 32.389 and verified.
+#[test]
+fn rotating_diamonds_1_within_one_percent() {
+    let v = benchmark(
+        "examples/cetsp_time.tgx",
+        "cetsp",
+        "cetsp/2D/rotatingDiamonds1.txt",
+    );
+    let len = objective(&v);
+    let best = 32.389_019_832_526_2;
+    assert!(len <= best * 1.01, "tour length {len} vs best known {best}");
+    // Not below the best known by more than the verifier's tolerance.
+    assert!(
+        len >= best - 1e-3,
+        "tour length {len} below the best known {best}"
+    );
+}
+
+/// Issue 6 CI subset: a Chao 64 budget at its best known score (96 for
+/// budget 15, every published method) without violating the budget.
+#[test]
+fn chao_64_budget_15_reaches_the_best_known_score() {
+    let v = benchmark("examples/op.tgx", "op", "op/chao64/chao_set_64_1_15.txt");
+    let score = objective(&v);
+    assert!((score - 96.0).abs() < 1e-6, "score {score}");
+    let tf = v["tf"].as_f64().unwrap() - v["t0"].as_f64().unwrap();
+    assert!(tf <= 15.0 + 1e-6, "budget used {tf} > 15");
+}
