@@ -295,6 +295,9 @@ pub struct Seed {
 /// strictly inside, with a margin).
 pub const INSET: f64 = 0.25;
 
+/// [`INSET`] is scaled by this for a visit without a dwell time.
+pub const POINT_INSET: f64 = 0.04;
+
 /// Per city member (in `cities` order): its score (sum of the rewards of
 /// its `W` functionals) and whether some functional on it has a positive
 /// lower bound (a visit is required).
@@ -406,7 +409,23 @@ pub fn seed_with_order(
     };
     let mut frac = INSET;
     let (inset, legs, length) = loop {
-        let inset = tour::inset(&inst, &tr, frac);
+        // Bare visits (no dwell time) only need to be strictly inside:
+        // a deep inset would lengthen a tour of many small cities by tens
+        // of percent (bubbles2: 584 against the close-enough 429).
+        let deep = tour::inset(&inst, &tr, frac);
+        let shallow = tour::inset(&inst, &tr, frac * POINT_INSET);
+        let inset: Vec<[f64; 2]> = tr
+            .order
+            .iter()
+            .enumerate()
+            .map(|(k, &c)| {
+                if dwell_of(problem, hints, cities[c]) > 0.0 {
+                    deep[k]
+                } else {
+                    shallow[k]
+                }
+            })
+            .collect();
         let legs = tour::route(&inst, &inset);
         let length = legs.iter().map(|l| tour::polyline_length(l)).sum::<f64>();
         // Under a budget, pull the dwell points in less when the inset
@@ -417,7 +436,11 @@ pub fn seed_with_order(
         }
         frac *= 0.5;
     };
-    let mut speed = max_speed * speed_fraction;
+    // A single integrator (`l' = w`, no velocity state) can fly the whole
+    // route at its speed limit: there is nothing to slow down for, and the
+    // guess is then the close-enough tour itself, timed optimally.
+    let single = hints.position_rate.is_some() && hints.velocity.is_none();
+    let mut speed = max_speed * if single { 0.999 } else { speed_fraction };
     if let Some((tb, vm)) = op_budget {
         // Fit the guess into the budget when the fraction would not.
         let travel = tb
