@@ -1,21 +1,12 @@
 //! Close-enough tours on real CETSP benchmark data (pure geometry, no NLP).
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use tgx_runtime::strategy::tour::{self, Instance, SearchOptions};
 use tgx_runtime::tgraph::Geometry;
 
-fn benchmarks() -> PathBuf {
-    match std::env::var_os("TGX_BENCHMARKS") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../bench/data"),
-    }
-}
-
-fn pair(v: &serde_json::Value) -> [f64; 2] {
-    [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
-}
+mod common;
+use common::{benchmarks, pair};
 
 fn cetsp(name: &str) -> (Instance, f64) {
     let dir = benchmarks().join("cetsp");

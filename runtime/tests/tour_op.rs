@@ -1,22 +1,13 @@
 //! Orienteering subset selection on the Chao benchmark sets (pure
 //! geometry: close-enough lengths with the benchmark's point radius).
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use tgx_runtime::strategy::tour::{self, Instance, SearchOptions};
 use tgx_runtime::tgraph::Geometry;
 
-fn benchmarks() -> PathBuf {
-    match std::env::var_os("TGX_BENCHMARKS") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../bench/data"),
-    }
-}
-
-fn pair(v: &serde_json::Value) -> [f64; 2] {
-    [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
-}
+mod common;
+use common::{benchmarks, pair};
 
 /// (instance, scores, budget, best known score)
 fn op(set: &str, file: &str) -> (Instance, Vec<f64>, f64, f64) {

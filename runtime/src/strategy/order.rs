@@ -184,6 +184,22 @@ impl Ord for Item {
 }
 
 impl Grid {
+    /// The grid polyline `a → b` along a [`Grid::dijkstra`] predecessor
+    /// tree rooted at `a`'s cell (`b`'s cell reachable).
+    pub(crate) fn trace(&self, pred: &[usize], a: [f64; 2], b: [f64; 2]) -> Vec<[f64; 2]> {
+        let mut cells = vec![self.cell(b)];
+        let mut c = cells[0];
+        while pred[c] != usize::MAX {
+            c = pred[c];
+            cells.push(c);
+        }
+        cells.reverse();
+        let mut raw = vec![a];
+        raw.extend(cells.iter().skip(1).map(|&c| self.point(c)));
+        raw.push(b);
+        raw
+    }
+
     /// A grid with about `cells` cells on its longer side covering `points`
     /// and the obstacles, with a margin.
     pub fn new(points: &[[f64; 2]], obstacles: &[Geometry], cells: usize) -> Grid {
@@ -322,16 +338,7 @@ impl Surrogate {
                     continue;
                 }
                 // Polyline back from the target, shortcut by visibility.
-                let mut cells = vec![tc];
-                let mut c = tc;
-                while pred[c] != usize::MAX {
-                    c = pred[c];
-                    cells.push(c);
-                }
-                cells.reverse();
-                let mut raw: Vec<[f64; 2]> = vec![pa];
-                raw.extend(cells.iter().skip(1).map(|&c| g.point(c)));
-                raw.push(pb);
+                let raw = g.trace(pred, pa, pb);
                 let poly = shortcut(obstacles, &raw);
                 cost[a][b] = poly
                     .windows(2)

@@ -1273,16 +1273,7 @@ pub fn route(inst: &Instance, points: &[P]) -> Vec<Vec<P>> {
             legs.push(vec![a, b]);
             continue;
         }
-        let mut cells = vec![tc];
-        let mut c = tc;
-        while pred[c] != usize::MAX {
-            c = pred[c];
-            cells.push(c);
-        }
-        cells.reverse();
-        let mut raw = vec![a];
-        raw.extend(cells.iter().skip(1).map(|&c| g.point(c)));
-        raw.push(b);
+        let raw = g.trace(&pred, a, b);
         legs.push(order::shortcut(&inst.obstacles, &raw));
     }
     legs
