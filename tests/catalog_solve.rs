@@ -132,7 +132,7 @@ fn ktsp_example_verifies() {
 /// CETSP in its smooth minimum-time form on the example data.
 #[test]
 fn cetsp_time_example_verifies() {
-    let v = example_with("cetsp_time", "cetsp");
+    let v = example("cetsp_time");
     let tf = objective(&v);
     assert!(tf <= 27.85, "tour length {tf}");
 }

@@ -436,11 +436,7 @@ pub fn seed_with_order(
         }
         frac *= 0.5;
     };
-    // A single integrator (`l' = w`, no velocity state) can fly the whole
-    // route at its speed limit: there is nothing to slow down for, and the
-    // guess is then the close-enough tour itself, timed optimally.
-    let single = hints.position_rate.is_some() && hints.velocity.is_none();
-    let mut speed = max_speed * if single { 0.999 } else { speed_fraction };
+    let mut speed = max_speed * speed_fraction;
     if let Some((tb, vm)) = op_budget {
         // Fit the guess into the budget when the fraction would not.
         let travel = tb
