@@ -307,11 +307,21 @@ pub struct Solution {
     pub wall: Duration,
 }
 
+/// ` in phase 1 at node 0`, ` at the endpoint` — where an error happened.
+fn place(phase: Option<usize>, node: Option<usize>) -> String {
+    match (phase, node) {
+        (Some(k), Some(j)) => format!(" in phase {k} at node {j}"),
+        (Some(k), None) => format!(" in phase {k}"),
+        (None, Some(j)) => format!(" at node {j}"),
+        (None, None) => " at the endpoint".into(),
+    }
+}
+
 /// Errors that stop a solve (a non-converged solve is not an error).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SolveError {
     /// A model function returned a non-finite value.
-    #[error("non-finite value {value} from `{function}` in phase {phase:?} at node {node:?}, {variable}")]
+    #[error("non-finite value {value} from `{function}`{}, {variable}", place(*phase, *node))]
     NonFinite {
         function: String,
         phase: Option<usize>,
@@ -321,7 +331,7 @@ pub enum SolveError {
         value: f64,
     },
     /// A model function reported a domain error.
-    #[error("model error in phase {phase:?} at node {node:?}: {error}")]
+    #[error("model error{}: {error}", place(*phase, *node))]
     Eval {
         phase: Option<usize>,
         node: Option<usize>,
