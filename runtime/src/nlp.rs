@@ -121,33 +121,22 @@ fn input_name(names: &PhaseNames, nx: usize, nu: usize, np: usize, c: usize) -> 
     }
 }
 
-/// Dense symmetric `d × d` block (row-major, full) made PSD in place.
-/// Returns whether it was modified.
-fn make_psd(b: &mut [f64], d: usize, l: &mut [f64]) -> bool {
-    if d == 1 {
-        if b[0] < 0.0 {
-            b[0] = 0.0;
-            return true;
-        }
-        return false;
-    }
-    // Cholesky attempt on a copy with a tiny shift (no allocation: in the
-    // lower triangle of a scratch stored after the block).
+/// Whether the dense symmetric `d × d` block is positive definite up to a
+/// tiny shift: a Cholesky attempt into the scratch `l`, `b` untouched.
+fn chol_ok(b: &[f64], d: usize, l: &mut [f64]) -> bool {
     let mut maxd: f64 = 0.0;
     for i in 0..d {
         maxd = maxd.max(b[i * d + i].abs());
     }
     let shift = 1e-12 * maxd.max(1e-300);
-    let mut ok = true;
     let l = &mut l[..d * d];
-    'chol: for j in 0..d {
+    for j in 0..d {
         let mut s = b[j * d + j] + shift;
         for k in 0..j {
             s -= l[j * d + k] * l[j * d + k];
         }
         if s <= 0.0 || !s.is_finite() {
-            ok = false;
-            break 'chol;
+            return false;
         }
         let ljj = s.sqrt();
         l[j * d + j] = ljj;
@@ -159,7 +148,20 @@ fn make_psd(b: &mut [f64], d: usize, l: &mut [f64]) -> bool {
             l[i * d + j] = s / ljj;
         }
     }
-    if ok {
+    true
+}
+
+/// Dense symmetric `d × d` block (row-major, full) made PSD in place.
+/// Returns whether it was modified.
+fn make_psd(b: &mut [f64], d: usize, l: &mut [f64]) -> bool {
+    if d == 1 {
+        if b[0] < 0.0 {
+            b[0] = 0.0;
+            return true;
+        }
+        return false;
+    }
+    if chol_ok(b, d, l) {
         return false;
     }
     let m = DMatrix::from_row_slice(d, d, b);
@@ -972,7 +974,7 @@ impl<'m> Nlp<'m> {
                     // the time rows and columns instead (the defects'
                     // Jacobian still moves the times) and project the rest.
                     let timed = comp.iter().any(|&a| a >= m - 2);
-                    if timed && make_psd(&mut b.to_vec(), dd, &mut chol) {
+                    if timed && !chol_ok(b, dd, &mut chol) {
                         for (ia, &a) in comp.iter().enumerate() {
                             if a >= m - 2 {
                                 for ib in 0..dd {

@@ -557,7 +557,6 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // the violation.
         let filtered = use_filter && !restoration;
         let f_cur = nlp.f;
-        let gdx_f = dot(&nlp.grad, &dx);
         let mut f_type = false;
         while alpha >= 1e-10 {
             for j in 0..n {
@@ -571,7 +570,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                     // round-off, and a step the l1 merit likes is safe.
                     let merit_ok = phi <= phi0 - ETA * alpha * pred + tol_phi;
                     let ok = if filtered {
-                        let (ok, ft) = filter.accept(v0, f_cur, th, nlp.f, alpha, gdx_f);
+                        let (ok, ft) = filter.accept(v0, f_cur, th, nlp.f, alpha, gdx);
                         f_type = ft || !ok;
                         ok || merit_ok
                     } else {
@@ -618,7 +617,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                                         let merit_ok = phi <= phi0 - ETA * pred + tol_phi;
                                         let ok = if filtered {
                                             let (ok, ft) =
-                                                filter.accept(v0, f_cur, th, nlp.f, 1.0, gdx_f);
+                                                filter.accept(v0, f_cur, th, nlp.f, 1.0, gdx);
                                             f_type = ft || !ok;
                                             ok || merit_ok
                                         } else {

@@ -612,6 +612,15 @@ impl Model for SequencedModel<'_> {
                 RowKind::Path => {}
             }
         }
+        // A point visit's controls act for zero time: pinned, they are not
+        // a degenerate, curvature-free direction of the NLP.
+        let (u_lo, u_hi) = match (&self.pin, ph.point) {
+            (Some(u), true) => (u.clone(), u.clone()),
+            _ => (
+                p.controls.iter().map(|s| s.lo).collect(),
+                p.controls.iter().map(|s| s.hi).collect(),
+            ),
+        };
         PhaseBounds {
             t0,
             tf,
@@ -622,16 +631,8 @@ impl Model for SequencedModel<'_> {
             x0_hi: vec![inf; nx],
             xf_lo: vec![-inf; nx],
             xf_hi: vec![inf; nx],
-            // A point visit's controls act for zero time: pinned, they are
-            // not a degenerate, curvature-free direction of the NLP.
-            u_lo: match (&self.pin, ph.point) {
-                (Some(u), true) => u.clone(),
-                _ => p.controls.iter().map(|s| s.lo).collect(),
-            },
-            u_hi: match (&self.pin, ph.point) {
-                (Some(u), true) => u.clone(),
-                _ => p.controls.iter().map(|s| s.hi).collect(),
-            },
+            u_lo,
+            u_hi,
             path_lo: lo,
             path_hi: hi,
         }
