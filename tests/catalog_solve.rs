@@ -166,3 +166,71 @@ fn chao_64_budget_15_reaches_the_best_known_score() {
     let tf = v["tf"].as_f64().unwrap() - v["t0"].as_f64().unwrap();
     assert!(tf <= 15.0 + 1e-6, "budget used {tf} > 15");
 }
+
+/// Fast TSP with dwell times in square (polygon) cities, ‖w‖∞ ≤ 1. Exact
+/// lower bound over all orders: dwells are disjoint in time and between two
+/// of them the vehicle crosses at least the l∞ gap of the two boxes, so tf
+/// ≥ Σ tau + min over cyclic orders of Σ gaps = 4.11 + 15.5 = 19.61
+/// (enumerated over the 120 orders in Python); 20.631 is today's value.
+#[test]
+fn fast_tsp_dwell_verifies() {
+    let v = example("fast_tsp_dwell");
+    let tf = objective(&v);
+    assert!((19.61..=20.64).contains(&tf), "tf = {tf}");
+    assert_eq!(v["order"].as_array().map(Vec::len), Some(6));
+}
+
+/// Moving disks with time windows, an annulus forbidden: every visit must
+/// fall inside its window (the verifier checks T with the window).
+#[test]
+fn dynamic_tsp_verifies() {
+    let v = example("dynamic_tsp");
+    let tf = objective(&v);
+    // The dwell times alone take 2.5; today's value is 24.481.
+    assert!((2.5..=24.5).contains(&tf), "tf = {tf}");
+    for visit in v["visits"].as_array().expect("visits") {
+        let (a, b) = (
+            visit["enter"].as_f64().unwrap(),
+            visit["exit"].as_f64().unwrap(),
+        );
+        assert!(b - a >= 0.5 - 1e-6, "{visit}");
+    }
+}
+
+/// Unicycle at constant speed 1 whose label is a camera footprint 0.5
+/// ahead (an explicit connexion with a heading state).
+#[test]
+fn unicycle_camera_verifies() {
+    let v = example("unicycle_camera");
+    let tf = objective(&v);
+    // Six dwells of 0.5; today's value is 30.886.
+    assert!((3.0..=30.9).contains(&tf), "tf = {tf}");
+    // Constant speed: the sampled states move at V = 1 along the route.
+    let t = v["trajectory"]["t"].as_array().unwrap();
+    let x = v["trajectory"]["states"]["x"].as_array().unwrap();
+    let y = v["trajectory"]["states"]["y"].as_array().unwrap();
+    let f = |a: &serde_json::Value| a.as_f64().unwrap();
+    let mut length = 0.0;
+    for k in 1..t.len() {
+        length += (f(&x[k]) - f(&x[k - 1])).hypot(f(&y[k]) - f(&y[k - 1]));
+    }
+    let duration = f(&t[t.len() - 1]) - f(&t[0]);
+    assert!(
+        (length / duration - 1.0).abs() < 1e-2,
+        "speed {}",
+        length / duration
+    );
+}
+
+/// Electric vehicle with an implicit connexion, a battery functional
+/// (∫E ≥ 20) and the hybrid time/energy cost; 8.8408 is today's value.
+#[test]
+fn battery_verifies() {
+    let v = example("battery");
+    let j = objective(&v);
+    assert!(j <= 8.85, "J = {j}");
+    // J ≥ alpha·(dwells) + price·(smallest charge): 0.5·1.5 + 0.05·10.
+    assert!(j >= 0.5 * 1.5 + 0.05 * 10.0, "J = {j}");
+    let e = v["trajectory"]["states"]["E"].as_array().unwrap();
+    assert!(e.iter().all(|x| x.as_f64().unwrap() >= -1e-9));
+}

@@ -225,6 +225,9 @@ pub struct Hints {
     /// The controls that are the time derivatives of `position` (single
     /// integrator `l' = w`), if any.
     pub position_rate: Option<[usize; 2]>,
+    /// A heading state `θ` with `position' = V (cos θ, sin θ)` and the
+    /// constant speed `V` (unicycle / Dubins vehicles), if any.
+    pub heading: Option<(usize, f64)>,
     /// Upper bound on the speed of the plane point, if known.
     pub max_speed: Option<f64>,
     /// Per functional, the lower bound of a simple constraint

@@ -158,10 +158,23 @@ pub struct DirectModel<'a> {
     rows: Vec<Row>,
 }
 
-/// Why a problem cannot be solved directly.
+/// Why a strategy cannot solve a problem (the whole message).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("the direct strategy cannot handle {0}; use the sequenced strategy")]
+#[error("{0}")]
 pub struct Unsupported(pub String);
+
+impl Unsupported {
+    /// "the direct strategy cannot handle {what}; use the sequenced strategy".
+    pub fn direct(what: impl std::fmt::Display) -> Unsupported {
+        Unsupported(format!(
+            "the direct strategy cannot handle {what}; use the sequenced strategy"
+        ))
+    }
+    /// "the sequenced strategy cannot handle {what}".
+    pub fn sequenced(what: impl std::fmt::Display) -> Unsupported {
+        Unsupported(format!("the sequenced strategy cannot handle {what}"))
+    }
+}
 
 fn lower(r: usize, c: usize) -> (usize, usize) {
     if r >= c {
@@ -248,7 +261,7 @@ impl<'a> DirectModel<'a> {
             let hp = fam.phi.hess_pattern();
             for m in &fam.members {
                 if m.window.is_some() {
-                    return Err(Unsupported(format!(
+                    return Err(Unsupported::direct(format!(
                         "the time window of forbidden set {}[{}]",
                         fam.name, m.index
                     )));
@@ -293,7 +306,7 @@ impl<'a> DirectModel<'a> {
                 FunctionalKind::TimeOnTask => None,
                 FunctionalKind::Return(r) => Some(r.clone()),
                 FunctionalKind::Walk | FunctionalKind::Degree => {
-                    return Err(Unsupported(format!("the functional {}", f.name)))
+                    return Err(Unsupported::direct(format!("the functional {}", f.name)))
                 }
             };
             let phi = Bound {

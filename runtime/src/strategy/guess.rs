@@ -89,6 +89,59 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
                 .collect();
             if let [Some(a), Some(b)] = pos[..] {
                 h.position = Some([a, b]);
+            } else {
+                // A label offset from the vehicle (a camera footprint
+                // `l = (x + h cos θ, …)`): the state with coefficient
+                // exactly 1 is the vehicle's position, close enough for
+                // orders and guesses.
+                let pos: Vec<Option<usize>> = coords[..2]
+                    .iter()
+                    .map(|&c| {
+                        let r = j.get(c)?;
+                        let ones: Vec<usize> = (0..nx.min(r.len()))
+                            .filter(|&s| (r[s] - 1.0).abs() < 1e-12)
+                            .collect();
+                        (ones.len() == 1).then(|| ones[0])
+                    })
+                    .collect();
+                if let [Some(a), Some(b)] = pos[..] {
+                    if a != b {
+                        h.position = Some([a, b]);
+                    }
+                }
+            }
+        }
+        if let LabelMap::Algebraic { first } = problem.label {
+            // Implicit connexion `l_c - x_s = 0`: a path equality row whose
+            // Jacobian is +1 on the label variable and -1 on one state
+            // (either sign convention).
+            let mut pos = [None, None];
+            for pf in &problem.path {
+                let j = dense_jac(&pf.g, &v)?;
+                for (r, row) in j.iter().enumerate() {
+                    if pf.lo.get(r) != pf.hi.get(r) || pf.lo.get(r) != Some(&0.0) {
+                        continue;
+                    }
+                    let nz: Vec<usize> = (0..row.len()).filter(|&c| row[c] != 0.0).collect();
+                    if nz.len() != 2 || (row[nz[0]] + row[nz[1]]).abs() > 1e-12 {
+                        continue;
+                    }
+                    if row[nz[0]].abs() != 1.0 {
+                        continue;
+                    }
+                    for (k, &c) in coords[..2].iter().enumerate() {
+                        let lab = nx + first + c;
+                        if nz.contains(&lab) {
+                            let other = if nz[0] == lab { nz[1] } else { nz[0] };
+                            if other < nx {
+                                pos[k] = Some(other);
+                            }
+                        }
+                    }
+                }
+            }
+            if let [Some(a), Some(b)] = pos {
+                h.position = Some([a, b]);
             }
         }
     }
@@ -100,6 +153,12 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
                 h.velocity = Some([a, b]);
             } else if a >= nx && b >= nx && a < nx + problem.nu() && h.position_rate.is_none() {
                 h.position_rate = Some([a - nx, b - nx]);
+            }
+        }
+        if h.heading.is_none() && h.velocity.is_none() && h.position_rate.is_none() {
+            h.heading = heading(problem, pos, &v)?;
+            if let (None, Some((_, speed))) = (h.max_speed, h.heading) {
+                h.max_speed = Some(speed);
             }
         }
         // Start / end from affine endpoint equalities on x(t0), x(tf).
@@ -192,6 +251,46 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
         }
     }
     Ok(h)
+}
+
+/// A state `θ` with `(x', y') = V (cos θ, sin θ)` for the position states,
+/// `V > 0` the same at every probe (other states at the probe point).
+fn heading(
+    problem: &Problem,
+    pos: [usize; 2],
+    v0: &[f64],
+) -> Result<Option<(usize, f64)>, EvalError> {
+    let nx = problem.nx();
+    let mut out = vec![0.0; problem.dynamics.kernel.nout()];
+    'states: for s in (0..nx).filter(|s| !pos.contains(s)) {
+        let mut speed = None;
+        for th in [0.3, 1.9, -2.4, 4.0] {
+            let mut v = v0.to_vec();
+            v[s] = th;
+            if problem
+                .dynamics
+                .kernel
+                .eval(&v, &problem.dynamics.params, &mut out)
+                .is_err()
+            {
+                continue 'states;
+            }
+            let (fx, fy) = (out[pos[0]], out[pos[1]]);
+            let sp = fx.hypot(fy);
+            let ok = sp > 1e-9
+                && (fx - sp * f64::cos(th)).abs() <= 1e-9 * sp
+                && (fy - sp * f64::sin(th)).abs() <= 1e-9 * sp
+                && speed.is_none_or(|v: f64| (v - sp).abs() <= 1e-9 * sp);
+            if !ok {
+                continue 'states;
+            }
+            speed = Some(sp);
+        }
+        if let Some(sp) = speed {
+            return Ok(Some((s, sp)));
+        }
+    }
+    Ok(None)
 }
 
 /// The largest speed along the axes and diagonals that every bound and path
@@ -436,7 +535,11 @@ pub fn seed_with_order(
         }
         frac *= 0.5;
     };
-    let mut speed = max_speed * speed_fraction;
+    // A constant-speed vehicle (unicycle) travels at its speed.
+    let mut speed = match hints.heading {
+        Some((_, v)) => v,
+        None => max_speed * speed_fraction,
+    };
     if let Some((tb, vm)) = op_budget {
         // Fit the guess into the budget when the fraction would not.
         let travel = tb
@@ -470,6 +573,28 @@ pub fn seed_with_order(
     }
     let t0 = problem.t0.0.max(problem.t0.0.min(problem.t0.1));
     let tf = t.max(1e-3);
+    // Heading per knot segment (unwrapped; a dwell keeps the last one).
+    let heading = hints.heading.map(|(s, _)| {
+        let mut th = Vec::with_capacity(knots.len());
+        let mut last: Option<f64> = None;
+        for k in 1..knots.len() {
+            let (a, b) = (knots[k - 1].1, knots[k].1);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let t = if dx.hypot(dy) > 1e-9 {
+                let mut t = dy.atan2(dx);
+                if let Some(l) = last {
+                    let tau = std::f64::consts::TAU;
+                    t += tau * ((l - t) / tau).round();
+                }
+                t
+            } else {
+                last.unwrap_or(0.0)
+            };
+            last = Some(t);
+            th.push(t);
+        }
+        (s, th)
+    });
     let knots = Arc::new(knots);
     let vel = hints.velocity;
     let rate = hints.position_rate;
@@ -479,6 +604,12 @@ pub fn seed_with_order(
         .iter()
         .map(|s| mid_of(s.lo, s.hi))
         .collect();
+    // Algebraic labels (implicit connexion) start on the position they
+    // equal.
+    let algebraic = match problem.label {
+        LabelMap::Algebraic { first } if first + 2 <= problem.nu() => Some(first),
+        _ => None,
+    };
     let guess: GuessFn = Arc::new(move |_phase, time: f64| {
         let tau = time - t0;
         let k = knots
@@ -501,6 +632,15 @@ pub fn seed_with_order(
         if let Some(r) = rate {
             u[r[0]] = w[0];
             u[r[1]] = w[1];
+        }
+        if let Some(a) = algebraic {
+            u[a] = p[0];
+            u[a + 1] = p[1];
+        }
+        if let Some((s, th)) = &heading {
+            if let Some(&t) = th.get(k - 1) {
+                x[*s] = t;
+            }
         }
         (x, u)
     });

@@ -181,8 +181,11 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
             break;
         }
     }
-    let (solution, report) = last
-        .ok_or_else(|| StrategyError::Unsupported(Unsupported("an empty list of widths".into())))?;
+    let (solution, report) = last.ok_or_else(|| {
+        StrategyError::Unsupported(Unsupported(
+            "the direct strategy needs at least one smoothing width".into(),
+        ))
+    })?;
     Ok(Outcome {
         solution,
         report,

@@ -272,6 +272,128 @@ fn differentiable_at(problem: &Problem, u: &[f64]) -> bool {
     true
 }
 
+/// `n_e · (x[cols]) - b_e` per edge `e` of a fixed convex polygon or box
+/// city over the phase point: the exact, smooth form of "inside" (one
+/// linear row per edge) where the family's set function is a max over
+/// edges, which a local solver sees as nonsmooth at every corner.
+struct EdgeRows {
+    nv: usize,
+    cols: [usize; 2],
+    /// Unit outward normals and offsets.
+    normal: Vec<[f64; 2]>,
+    offset: Vec<f64>,
+}
+
+impl crate::tgraph::PointFn for EdgeRows {
+    fn nin(&self) -> usize {
+        self.nv
+    }
+    fn nparam(&self) -> usize {
+        0
+    }
+    fn nout(&self) -> usize {
+        self.normal.len()
+    }
+    fn eval(&self, v: &[f64], _: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+        let (x, y) = (v[self.cols[0]], v[self.cols[1]]);
+        for ((o, n), b) in out.iter_mut().zip(&self.normal).zip(&self.offset) {
+            *o = n[0] * x + n[1] * y - b;
+        }
+        Ok(())
+    }
+    fn jac_pattern(&self) -> Pattern {
+        let mut p = Pattern::new(self.normal.len(), self.nv);
+        for e in 0..self.normal.len() {
+            p.push(e, self.cols[0]);
+            p.push(e, self.cols[1]);
+        }
+        p
+    }
+    fn jac(&self, _: &[f64], _: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        for (e, n) in self.normal.iter().enumerate() {
+            vals[2 * e] = n[0];
+            vals[2 * e + 1] = n[1];
+        }
+        Ok(())
+    }
+    fn hess_pattern(&self) -> Pattern {
+        Pattern::new(self.nv, self.nv)
+    }
+    fn hess(&self, _: &[f64], _: &[f64], _: &[f64], _: &mut [f64]) -> Result<(), EvalError> {
+        Ok(())
+    }
+}
+
+/// The edge rows of a city member whose set function is not smooth (a box
+/// or convex polygon, fixed in time, on a label that is two states), or
+/// `None` to keep the family's own set function.
+fn edge_rows(problem: &Problem, pos: Option<[usize; 2]>, f: usize, m: usize) -> Option<Bound> {
+    use crate::tgraph::Geometry;
+    let fam = &problem.sets[f];
+    let pos = pos?;
+    if !(fam.coords.is_empty() || fam.coords == [0, 1]) {
+        return None;
+    }
+    let nv = problem.nv();
+    // Moving or label-dependent beyond the two position states: keep phi.
+    let jp = fam.phi.jac_pattern();
+    if jp.cols.iter().any(|&c| c != pos[0] && c != pos[1]) {
+        return None;
+    }
+    let verts: Vec<[f64; 2]> = match fam.members[m].geometry.as_ref()? {
+        Geometry::Box { lo, hi } => vec![
+            [lo[0], lo[1]],
+            [hi[0], lo[1]],
+            [hi[0], hi[1]],
+            [lo[0], hi[1]],
+        ],
+        Geometry::Polygon { vertices } => vertices.clone(),
+        Geometry::Ellipse { .. } => return None,
+    };
+    let k = verts.len();
+    if k < 3 {
+        return None;
+    }
+    let area: f64 = (0..k)
+        .map(|i| {
+            let (a, b) = (verts[i], verts[(i + 1) % k]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+    let (mut normal, mut offset) = (Vec::with_capacity(k), Vec::with_capacity(k));
+    for i in 0..k {
+        let (a, b) = (verts[i], verts[(i + 1) % k]);
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let len = ex.hypot(ey);
+        if len <= 1e-12 {
+            continue;
+        }
+        // Outward normal of a counter-clockwise edge: (ey, -ex).
+        let n = [sign * ey / len, -sign * ex / len];
+        normal.push(n);
+        offset.push(n[0] * a[0] + n[1] * a[1]);
+    }
+    if normal.len() < 3
+        || !normal
+            .iter()
+            .flatten()
+            .chain(&offset)
+            .all(|v| v.is_finite())
+    {
+        return None;
+    }
+    Some(Bound {
+        kernel: std::sync::Arc::new(EdgeRows {
+            nv,
+            cols: pos,
+            normal,
+            offset,
+        }),
+        params: Vec::new(),
+    })
+}
+
 impl<'a> SequencedModel<'a> {
     /// Builds the model of `problem` for the visiting `order` of city
     /// members `(family, member)`.
@@ -289,15 +411,16 @@ impl<'a> SequencedModel<'a> {
                 .get(f)
                 .is_some_and(|fam| fam.role == SetRole::City && m < fam.members.len());
             if !ok {
-                return Err(Unsupported(format!(
-                    "visit ({f}, {m}) is not a city member of the problem"
+                return Err(Unsupported::sequenced(format!(
+                    "visit ({f}, {m}): not a city member of the problem"
                 )));
             }
         }
         let visit_of = |f: usize, m: usize| order.iter().position(|&c| c == (f, m));
+        let position = guess::infer_hints(problem).ok().and_then(|h| h.position);
         for f in &problem.functionals {
             if problem.sets[f.family].role != SetRole::City {
-                return Err(Unsupported(format!(
+                return Err(Unsupported::sequenced(format!(
                     "the functional {} on a forbidden set",
                     f.name
                 )));
@@ -359,14 +482,29 @@ impl<'a> SequencedModel<'a> {
                 });
                 let fam = &problem.sets[f];
                 let mem = &fam.members[m];
-                bounds.push(Bound {
-                    kernel: fam.phi.clone(),
-                    params: mem.params.clone(),
-                });
-                plo.push(f64::NEG_INFINITY);
-                phi.push(0.0);
-                pnames.push(format!("inside {}[{}]", fam.name, mem.index));
-                pkinds.push(RowKind::City);
+                if let Some(rows) = edge_rows(problem, position, f, m) {
+                    for e in 0..rows.kernel.nout() {
+                        plo.push(f64::NEG_INFINITY);
+                        phi.push(0.0);
+                        pnames.push(format!(
+                            "inside {}[{}] (edge {})",
+                            fam.name,
+                            mem.index,
+                            e + 1
+                        ));
+                        pkinds.push(RowKind::City);
+                    }
+                    bounds.push(rows);
+                } else {
+                    bounds.push(Bound {
+                        kernel: fam.phi.clone(),
+                        params: mem.params.clone(),
+                    });
+                    plo.push(f64::NEG_INFINITY);
+                    phi.push(0.0);
+                    pnames.push(format!("inside {}[{}]", fam.name, mem.index));
+                    pkinds.push(RowKind::City);
+                }
                 window = mem.window;
             }
             let npath = plo.len();
@@ -817,7 +955,15 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
             // The trajectory cuts the obstacle's corner between nodes by
             // about `margin + excess` (in φ units) at the same mesh, so a
             // margin a little above that clears it in one re-solve.
-            margins.forbid += 1.25 * excess + 1e-4;
+            // A deep cut (the route jumps across a thin part of the set
+            // between two nodes) is not a corner: a margin cannot clear it
+            // at this mesh, finer intervals can.
+            if excess > 0.1 {
+                margins.forbid += 0.25 * excess.min(1.0) + 1e-4;
+                refine = true;
+            } else {
+                margins.forbid += 1.25 * excess + 1e-4;
+            }
         } else if path_names.iter().any(|p| n.starts_with(p)) {
             let scale = 1.0 + c.lo.abs().min(c.hi.abs()).min(1e12);
             // Between-node excess shrinks with the mesh; tighten gently.
@@ -850,7 +996,7 @@ pub fn solve_sequenced(
         .ok_or_else(|| {
             Unsupported(
                 "the sequenced strategy needs the vehicle's position among the states \
-                 and city geometry to build a visiting order"
+                 and city geometry to build a visiting order; use the direct strategy"
                     .into(),
             )
         })?;
@@ -875,6 +1021,20 @@ pub fn solve_sequenced(
     for attempt in 0..=opts.repairs {
         let model = SequencedModel::new(problem, &order, margins.clone())?;
         let mut so = opts.solve.clone();
+        // Piecewise-constant controls hold u_i at both ends of interval i,
+        // so an algebraic label (a control tied to the states by a path
+        // equality) would have to equal two different states: trapezoidal.
+        if so.scheme == Scheme::PiecewiseConstant
+            && matches!(problem.label, crate::tgraph::LabelMap::Algebraic { .. })
+        {
+            if attempt == 0 && so.verbose {
+                eprintln!(
+                    "sequenced: the label is algebraic (implicit connexion); \
+                     trapezoidal collocation instead of piecewise-constant controls"
+                );
+            }
+            so.scheme = Scheme::Trapezoidal;
+        }
         let durations: Vec<f64> = match &prev {
             Some(p) => p.phases.iter().map(|ph| ph.tf - ph.t0).collect(),
             None => times.iter().map(|(a, b)| b - a).collect(),
@@ -945,7 +1105,9 @@ pub fn solve_sequenced(
             }
         }
     }
-    let (solution, report) = last.ok_or_else(|| Unsupported("no repairs and no solve".into()))?;
+    let (solution, report) = last.ok_or_else(|| {
+        Unsupported("the sequenced strategy made no solve (no attempts allowed)".into())
+    })?;
     Ok(Sequenced {
         outcome: Outcome {
             solution,
