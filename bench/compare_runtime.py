@@ -8,6 +8,9 @@ runs: for CasADi the IPOPT call alone (NLP construction excluded), for tgxc the
 whole `tgx_runtime::solve` (transcription, patterns and SQP included).
 
     python3 bench/compare_runtime.py [--repeat 3] [--only NAME] [--write bench/results/runtime.md]
+        [--algorithm sqp|ipm]
+
+`--algorithm ipm` runs the runtime's interior-point algorithm instead of the SQP.
 
 Prints per run: status, iterations, objective and wall time of both, the
 ratio tgxc / CasADi and the relative objective difference.
@@ -53,10 +56,10 @@ RUNS = [
 ]
 
 
-def rust(problem, scheme, n, glider_tf, repeat):
+def rust(problem, scheme, n, glider_tf, repeat, algorithm="sqp"):
     cmd = ["cargo", "run", "--release", "-q", "-p", "tgx-runtime", "--example", "bench_problems", "--",
            "--json", "--problem", problem, "--scheme", scheme, "--n", str(n), "--glider-tf", str(glider_tf),
-           "--repeat", str(repeat)]
+           "--repeat", str(repeat), "--algorithm", algorithm]
     env = dict(os.environ)
     env.setdefault("CARGO_TARGET_DIR", os.path.join(ROOT, "target-rt"))
     try:
@@ -93,6 +96,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", default=None)
     ap.add_argument("--write", default=None, help="write a markdown table to this file")
+    ap.add_argument("--algorithm", default="sqp", choices=["sqp", "ipm"],
+                    help="runtime algorithm: sqp (default) or ipm (interior point)")
     a = ap.parse_args()
     build = subprocess.run(["cargo", "build", "--release", "-q", "-p", "tgx-runtime", "--example", "bench_problems"],
                            cwd=ROOT, env={**os.environ, "CARGO_TARGET_DIR": os.environ.get(
@@ -107,7 +112,7 @@ def main():
     for problem, scheme, n, gtf in RUNS:
         if a.only and problem != a.only:
             continue
-        r = rust(problem, scheme, n, gtf, a.repeat)
+        r = rust(problem, scheme, n, gtf, a.repeat, a.algorithm)
         c = casadi_run(problem, scheme, n, gtf, a.repeat)
         ratio = r["wall"] / c["wall"] if c["wall"] else float("nan")
         try:
@@ -132,7 +137,8 @@ def main():
             f.write(f"Run {datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC on {cpu}, {os.cpu_count()} cores "
                     f"({platform.system()} {platform.release()}), CasADi {casadi.__version__}, "
                     f"best of {a.repeat}.\n\n")
-            f.write("Command: `python3 bench/compare_runtime.py --repeat %d --write %s`\n\n" % (a.repeat, a.write))
+            f.write("Command: `python3 bench/compare_runtime.py --repeat %d --algorithm %s --write %s`\n\n"
+                    % (a.repeat, a.algorithm, a.write))
             f.write("Wall: CasADi = the IPOPT call only; tgxc = the whole `solve` (transcription included). "
                     "ratio = tgxc / CasADi (target <= 0.5).\n\n")
             f.write("\n".join(lines) + "\n")

@@ -5,7 +5,11 @@
 //! cargo run --release -p tgx-runtime --example bench_problems -- [--json]
 //!     [--problem NAME] [--scheme trap|hs|lgrK] [--n N] [--glider-tf TF]
 //!     [--repeat R] [--max-iter M] [--merit] [--verbose]
+//!     [--algorithm sqp|ipm] [--ipm]
 //! ```
+//!
+//! `--algorithm ipm` (or `--ipm`) solves with the interior-point algorithm
+//! ([`tgx_runtime::Algorithm::InteriorPoint`]); the default is the SQP.
 //!
 //! Without `--problem` every validation problem is solved with the given
 //! scheme (default trapezoidal) at its reference mesh (COPS N, else 100),
@@ -28,6 +32,7 @@ struct Args {
     max_iter: Option<usize>,
     merit: bool,
     verbose: bool,
+    algorithm: tgx_runtime::Algorithm,
 }
 
 fn parse_scheme(s: &str) -> Option<Scheme> {
@@ -53,6 +58,7 @@ fn parse_args() -> Result<Args, String> {
         max_iter: None,
         merit: false,
         verbose: false,
+        algorithm: tgx_runtime::Algorithm::Sqp,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -61,6 +67,14 @@ fn parse_args() -> Result<Args, String> {
             "--json" => a.json = true,
             "--verbose" => a.verbose = true,
             "--merit" => a.merit = true,
+            "--ipm" => a.algorithm = tgx_runtime::Algorithm::InteriorPoint,
+            "--algorithm" => {
+                a.algorithm = match value("--algorithm")?.as_str() {
+                    "sqp" => tgx_runtime::Algorithm::Sqp,
+                    "ipm" => tgx_runtime::Algorithm::InteriorPoint,
+                    other => return Err(format!("unknown algorithm `{other}` (sqp|ipm)")),
+                }
+            }
             "--problem" => a.problem = Some(value("--problem")?),
             "--scheme" => {
                 let s = value("--scheme")?;
@@ -136,6 +150,7 @@ fn main() {
         let n = args.n.unwrap_or(case.reference.mesh);
         let mut opts = case.options(args.scheme, n);
         opts.verbose = args.verbose;
+        opts.algorithm = args.algorithm;
         if args.merit {
             opts.line_search = tgx_runtime::LineSearch::Merit;
         }

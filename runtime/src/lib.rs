@@ -64,6 +64,7 @@ pub mod tgraph;
 pub mod verify;
 
 mod colloc;
+mod ipm;
 mod nlp;
 mod qp;
 #[cfg(test)]
@@ -204,6 +205,22 @@ pub struct SolveOptions {
     pub scaling: Scaling,
     /// Step acceptance. Default [`LineSearch::Filter`].
     pub line_search: LineSearch,
+    /// NLP algorithm. Default [`Algorithm::Sqp`].
+    pub algorithm: Algorithm,
+}
+
+/// Which NLP algorithm [`solve`] runs on the transcription.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Algorithm {
+    /// SQP with clarabel QP subproblems (`sqp.rs`).
+    #[default]
+    Sqp,
+    /// Primal-dual interior point in the form of IPOPT (Wächter & Biegler
+    /// 2006): one sparse LDLᵀ factorisation of the KKT matrix per step,
+    /// filter line search, inertia correction (`ipm.rs`). `line_search` is
+    /// ignored (always the filter); `iterations` counts interior-point
+    /// iterations and `qp_iterations` KKT factorisations.
+    InteriorPoint,
 }
 
 /// How the SQP accepts a step along the QP direction.
@@ -236,6 +253,7 @@ impl Default for SolveOptions {
             statics_guess: None,
             scaling: Scaling::Auto,
             line_search: LineSearch::default(),
+            algorithm: Algorithm::default(),
         }
     }
 }
@@ -342,9 +360,13 @@ pub enum SolveError {
     Invalid(String),
 }
 
-/// Transcribe `model` and solve it by SQP. See the crate documentation.
+/// Transcribe `model` and solve it by SQP or by the interior-point method
+/// ([`SolveOptions::algorithm`]). See the crate documentation.
 pub fn solve(model: &dyn Model, opts: &SolveOptions) -> Result<Solution, SolveError> {
-    sqp::solve(model, opts)
+    match opts.algorithm {
+        Algorithm::Sqp => sqp::solve(model, opts),
+        Algorithm::InteriorPoint => ipm::solve(model, opts),
+    }
 }
 
 impl PhaseSolution {

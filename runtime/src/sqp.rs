@@ -89,11 +89,11 @@ impl Filter {
     }
 }
 
-struct Bounds {
-    vlo: Vec<f64>,
-    vhi: Vec<f64>,
-    clo: Vec<f64>,
-    chi: Vec<f64>,
+pub(crate) struct Bounds {
+    pub(crate) vlo: Vec<f64>,
+    pub(crate) vhi: Vec<f64>,
+    pub(crate) clo: Vec<f64>,
+    pub(crate) chi: Vec<f64>,
 }
 
 fn viol1(c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
@@ -121,11 +121,11 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Best iterate so far: score, point, multipliers.
 type Best = (f64, Vec<f64>, Vec<f64>, Vec<f64>);
 
-struct Work {
-    gl: Vec<f64>,
+pub(crate) struct Work {
+    pub(crate) gl: Vec<f64>,
 }
 
-fn residuals(
+pub(crate) fn residuals(
     nlp: &Nlp,
     z: &[f64],
     lam: &[f64],
@@ -756,7 +756,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
 }
 
 #[allow(clippy::too_many_arguments)]
-fn build_solution(
+pub(crate) fn build_solution(
     model: &dyn crate::Model,
     nlp: &Nlp,
     zu: &[f64],
