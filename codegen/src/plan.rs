@@ -26,6 +26,10 @@
 //!   `sum(...) <= B`): the expression is split into the rest and one looped
 //!   piece per sum, so the endpoint is a run-time [`Composite`] whose code
 //!   does not grow with the family.
+//! * Nonsmooth running costs of a minimised objective (`∫‖w‖`, `dist*`)
+//!   are first given an epigraph form ([`tgx_lang::epigraph`],
+//!   [`Options::epigraph`]): auxiliary controls after the model's, with
+//!   smooth path rows.
 //! * `J_dist` integrands are smoothed (see [`Options::dist_eps`]): the
 //!   collocation solver needs them twice differentiable, and `‖dl/dt‖` is
 //!   not at rest. The exact verifier re-evaluates the exact distance.
@@ -45,11 +49,18 @@ pub struct Options {
     /// Smoothing of `J_dist` integrands: `‖w‖₂ → sqrt(Σ w² + eps²)`,
     /// `|w| → sqrt(w² + eps²)`, `max(a, b) → b + eps·softplus((a-b)/eps)`.
     pub dist_eps: f64,
+    /// Epigraph reformulation of nonsmooth running costs in a minimised
+    /// objective ([`tgx_lang::epigraph`]) before lowering; `None` lowers
+    /// the model as written.
+    pub epigraph: Option<tgx_lang::epigraph::Options>,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { dist_eps: 1e-4 }
+        Options {
+            dist_eps: 1e-4,
+            epigraph: Some(tgx_lang::epigraph::Options::default()),
+        }
     }
 }
 
@@ -85,6 +96,11 @@ pub type Factory<'a> = dyn FnMut(&Graph, &KDef) -> Result<Kernel, Error> + 'a;
 
 /// Lowers `m` to kernels and tables.
 pub fn build(m: &ir::Model, opts: Options, factory: &mut Factory<'_>) -> Result<Plan, Error> {
+    let reformulated = opts
+        .epigraph
+        .map(|o| tgx_lang::epigraph::apply_with(m, o))
+        .filter(|e| e.applied());
+    let m = reformulated.as_ref().map_or(m, |e| &e.model);
     let mut b = Builder {
         m,
         g: m.graph.clone(),

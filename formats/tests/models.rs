@@ -102,7 +102,8 @@ fn op_and_ktsp_data_check_and_build() {
         assert_eq!(b.cities, inst.size, "{rel}");
         match kind {
             Kind::Op => {
-                assert_eq!((b.nx, b.nu), (2, 2));
+                // Two controls plus the epigraph control of ∫‖w‖.
+        assert_eq!((b.nx, b.nu), (2, 3));
                 assert_eq!(b.tf.0, f64::NEG_INFINITY);
             }
             _ => {
@@ -129,7 +130,8 @@ fn cetsp_data_checks_with_overlapping_disks_allowed() {
         let b = tape_problem(&inst).unwrap_or_else(|e| panic!("{rel}: {e}"));
         assert_eq!(b.name, "cetsp");
         assert_eq!(b.cities, inst.size, "{rel}");
-        assert_eq!((b.nx, b.nu), (2, 2));
+        // Two controls plus the epigraph control of ∫‖w‖.
+        assert_eq!((b.nx, b.nu), (2, 3));
         assert_eq!(b.tf, (1.0, 1.0));
         let c = &inst.data["center"][0];
         let r = inst.data["radius"][0].as_f64().unwrap_or(f64::NAN);

@@ -16,6 +16,7 @@ pub use span::Span;
 pub mod check;
 pub mod data;
 pub mod driver;
+pub mod epigraph;
 pub mod geom;
 pub mod ir;
 pub mod lower;
