@@ -83,6 +83,9 @@ enum Command {
         /// SQP step acceptance.
         #[arg(long, value_enum, default_value = "filter")]
         line_search: solve::LineSearchArg,
+        /// NLP algorithm: SQP (clarabel QPs) or interior point.
+        #[arg(long, value_enum, default_value = "sqp")]
+        nlp: solve::NlpArg,
         /// Wall-clock limit in seconds.
         #[arg(long)]
         time_limit: Option<f64>,
@@ -136,6 +139,7 @@ fn main() -> ExitCode {
             step,
             scheme,
             line_search,
+            nlp,
             time_limit,
             log,
             quiet,
@@ -147,6 +151,7 @@ fn main() -> ExitCode {
             step,
             scheme,
             line_search,
+            nlp,
             time_limit,
             log,
             quiet,

@@ -16,7 +16,8 @@ use tgx_runtime::output::{status_str, write_all, RunInfo};
 use tgx_runtime::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions, Outcome};
 use tgx_runtime::tgraph::{FunctionalKind, Hints, Problem};
-use tgx_runtime::{LineSearch, Scheme, Status};
+use tgx_runtime::verify::{verify, SolutionTrajectory, Tolerances};
+use tgx_runtime::{Algorithm, LineSearch, Scheme, Solution, Status};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Strategy {
@@ -42,6 +43,26 @@ impl LineSearchArg {
         match self {
             LineSearchArg::Filter => LineSearch::Filter,
             LineSearchArg::Merit => LineSearch::Merit,
+        }
+    }
+}
+
+/// NLP algorithm of `tgxc solve --nlp`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum NlpArg {
+    /// SQP with clarabel QP subproblems.
+    Sqp,
+    /// Primal-dual interior point (IPOPT's algorithm), one sparse LDLᵀ
+    /// factorisation per iteration.
+    #[value(alias = "ipm")]
+    InteriorPoint,
+}
+
+impl NlpArg {
+    fn get(self) -> Algorithm {
+        match self {
+            NlpArg::Sqp => Algorithm::Sqp,
+            NlpArg::InteriorPoint => Algorithm::InteriorPoint,
         }
     }
 }
@@ -79,6 +100,7 @@ pub struct Args<'a> {
     /// strategy, trapezoidal for the direct one.
     pub scheme: Option<SchemeArg>,
     pub line_search: LineSearchArg,
+    pub nlp: NlpArg,
     pub time_limit: Option<f64>,
     /// Print the SQP iteration log.
     pub log: bool,
@@ -135,13 +157,45 @@ pub fn run(a: &Args) -> ExitCode {
         eprint("error: cannot solve: the model or its data has errors (see above)");
         return ExitCode::from(1);
     }
-    let problem = match tgx_codegen::tape::problem(model, inst) {
+    // The tape backend gives nonsmooth running costs an epigraph form
+    // (`tgx_lang::epigraph`); the answer is then judged against the model
+    // as written (`judge`), so the reported objective and checks are the
+    // model's own, without the auxiliary controls.
+    let epi = tgx_lang::epigraph::apply(model);
+    if !a.quiet {
+        for n in &epi.notes {
+            eprint(format!("note: {n}"));
+        }
+    }
+    let problem = match epi_problem(model, inst) {
         Ok(p) => p,
         Err(e) => {
             eprint(format!("error: cannot build the problem: {e}"));
             return ExitCode::from(1);
         }
     };
+    let judge = if epi.applied() {
+        match judge_problem(model, inst) {
+            Ok(p) => Some(p),
+            Err(e) => {
+                eprint(format!("error: cannot build the problem: {e}"));
+                return ExitCode::from(1);
+            }
+        }
+    } else {
+        None
+    };
+    if epi.applied() && !a.quiet {
+        let parts: Vec<String> = epi
+            .controls
+            .iter()
+            .map(|c| format!("{} >= {}", c.name, c.term))
+            .collect();
+        eprint(format!(
+            "note: epigraph form of the running cost: auxiliary control(s) {}",
+            parts.join(", ")
+        ));
+    }
     let hints = tgx_runtime::strategy::guess::infer_hints(&problem).ok();
     if let Some(why) = hints.as_ref().and_then(|h| presolve_diagnosis(&problem, h)) {
         eprint(format!("infeasible before solving: {why}"));
@@ -178,6 +232,7 @@ pub fn run(a: &Args) -> ExitCode {
                 o.solve.scheme = sch.scheme();
             }
             o.solve.line_search = a.line_search.get();
+            o.solve.algorithm = a.nlp.get();
             solve_sequenced(&problem, &o)
                 .map(|r| (r.outcome, r.order))
                 .map_err(|e| e.to_string())
@@ -187,6 +242,7 @@ pub fn run(a: &Args) -> ExitCode {
             o.solve.verbose = a.log;
             o.solve.scheme = a.scheme.map_or(Scheme::Trapezoidal, SchemeArg::scheme);
             o.solve.line_search = a.line_search.get();
+            o.solve.algorithm = a.nlp.get();
             o.solve.time_limit = time_limit;
             solve_direct_seeded(&problem, &o, step, 0.7).map_err(|e| e.to_string())
         }
@@ -202,8 +258,43 @@ pub fn run(a: &Args) -> ExitCode {
             return ExitCode::from(3);
         }
     };
-    let sol = &outcome.solution;
-    let report = &outcome.report;
+    // With an epigraph form: the solution without the auxiliary controls,
+    // verified against the model as written.
+    let judged = match &judge {
+        Some(orig) => {
+            let stripped = strip_controls(&outcome.solution, orig.nu());
+            match verify(
+                orig,
+                &SolutionTrajectory {
+                    solution: &stripped,
+                },
+                &Tolerances::default(),
+            ) {
+                Ok(r) => Some((orig, stripped, r)),
+                Err(e) => {
+                    eprint(format!("error: cannot verify the solution: {e}"));
+                    return ExitCode::from(3);
+                }
+            }
+        }
+        None => None,
+    };
+    let (problem, sol, report) = match &judged {
+        Some((p, s, r)) => (*p, s, r),
+        None => (&problem, &outcome.solution, &outcome.report),
+    };
+    if judged.is_some() && !a.quiet {
+        println!(
+            "epigraph: solved objective {:.9} ({}), objective of the model as written {:.9}",
+            outcome.report.objective,
+            if outcome.report.verified {
+                "its problem verified"
+            } else {
+                "its problem NOT verified"
+            },
+            report.objective
+        );
+    }
     let summary = tgx_runtime::output::failure_summary(report);
     let message = match summary {
         None => None,
@@ -222,7 +313,7 @@ pub fn run(a: &Args) -> ExitCode {
         message: message.clone(),
         maximize: model.objective.sense == tgx_lang::ir::Sense::Maximize,
     };
-    if let Err(e) = write_all(Path::new(a.out), &problem, sol, report, &info) {
+    if let Err(e) = write_all(Path::new(a.out), problem, sol, report, &info) {
         eprint(format!("error: cannot write the solution: {e}"));
         return ExitCode::from(1);
     }
@@ -260,6 +351,66 @@ pub fn run(a: &Args) -> ExitCode {
             ExitCode::from(3)
         }
     }
+}
+
+/// Weight `ρ` of the regulariser `ρ·∫ s²` on the epigraph controls of
+/// `tgxc solve` ([`tgx_lang::epigraph::Options::regularize`]). With a
+/// fixed horizon (`time t in [0, 1]`) and `∫‖w‖`, every re-timing of a
+/// route costs the same, and the SQP wanders along those directions (dtsp
+/// and itsp stop at the iteration limit without it); `ρ·∫ s²` picks the
+/// constant-speed timing. When nothing else in the model depends on the
+/// timing, the route is unchanged (the regularised cost `L + ρ·L²/T` of a
+/// route of length `L` still increases with `L`); otherwise it moves by
+/// `O(ρ)`. Either way the reported objective is the model's own: the
+/// solution is judged against the model as written. Measured on the
+/// catalog examples: 1e-3 and 1e-2 give the same routes; 1e-4 and below
+/// do not converge on itsp.
+const EPIGRAPH_RHO: f64 = 1e-3;
+
+/// The problem `tgxc solve` solves: nonsmooth running costs in epigraph
+/// form, regularised (see [`EPIGRAPH_RHO`]).
+fn epi_problem(
+    model: &tgx_lang::ir::Model,
+    inst: &tgx_lang::ir::Instance,
+) -> Result<Problem, tgx_codegen::Error> {
+    let opts = tgx_codegen::Options {
+        epigraph: Some(tgx_lang::epigraph::Options {
+            regularize: EPIGRAPH_RHO,
+            ..tgx_lang::epigraph::Options::default()
+        }),
+        ..tgx_codegen::Options::default()
+    };
+    tgx_codegen::tape::spec_with(model, opts)?
+        .instantiate(&tgx_codegen::tape::data_of(model, inst))
+        .map_err(tgx_codegen::Error::Data)
+}
+
+/// The problem of the model as written (no epigraph form), with exact
+/// distance integrands (smoothing width 1e-12, below double precision for
+/// any speed above 1e-8): used only to judge a solution, never solved.
+fn judge_problem(
+    model: &tgx_lang::ir::Model,
+    inst: &tgx_lang::ir::Instance,
+) -> Result<Problem, tgx_codegen::Error> {
+    let opts = tgx_codegen::Options {
+        dist_eps: 1e-12,
+        epigraph: None,
+    };
+    tgx_codegen::tape::spec_with(model, opts)?
+        .instantiate(&tgx_codegen::tape::data_of(model, inst))
+        .map_err(tgx_codegen::Error::Data)
+}
+
+/// `sol` with every control past the first `nu` dropped (the auxiliary
+/// controls of an epigraph form come after the model's).
+fn strip_controls(sol: &Solution, nu: usize) -> Solution {
+    let mut s = sol.clone();
+    for p in &mut s.phases {
+        for u in &mut p.u {
+            u.truncate(nu);
+        }
+    }
+    s
 }
 
 fn strategy_name(s: Strategy) -> &'static str {

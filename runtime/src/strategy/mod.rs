@@ -128,6 +128,7 @@ pub(crate) fn solve_stage(
 /// passed the exact verification. A stage that fails to converge stops the
 /// continuation and is reported with its honest status.
 pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, StrategyError> {
+    let start = std::time::Instant::now();
     let mut stages = Vec::new();
     let mut shift = vec![0.0; problem.functionals.len()];
     let mut history: Vec<Option<(f64, f64)>> = vec![None; shift.len()];
@@ -140,6 +141,14 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
         let mut model = DirectModel::new(problem, width)?;
         model.shift = shift.clone();
         let mut so = opts.solve.clone();
+        // `time_limit` bounds the whole continuation, not each stage.
+        if let Some(limit) = opts.solve.time_limit {
+            let left = limit.saturating_sub(start.elapsed());
+            if left.is_zero() && last.is_some() {
+                break;
+            }
+            so.time_limit = Some(left);
+        }
         if let Some(p) = prev.take() {
             so.guess = Guess::Solution(Box::new(p));
             so.times_guess = None;
