@@ -103,7 +103,7 @@ fn op_and_ktsp_data_check_and_build() {
         match kind {
             Kind::Op => {
                 // Two controls plus the epigraph control of ∫‖w‖.
-        assert_eq!((b.nx, b.nu), (2, 3));
+                assert_eq!((b.nx, b.nu), (2, 3));
                 assert_eq!(b.tf.0, f64::NEG_INFINITY);
             }
             _ => {

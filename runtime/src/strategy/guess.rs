@@ -474,7 +474,17 @@ pub fn seed_with_order(
         (Some(tb), Some(vm)) if (0..n).any(|k| !required[k] && score[k] > 0.0) => Some((tb, vm)),
         _ => None,
     };
-    let opts = SearchOptions::default();
+    // Orienteering: let the kick count decide rather than the clock (200
+    // kicks take at most 1.4 s on the Chao sets unloaded; a 1 s cap missed
+    // a budget on a loaded machine).
+    let opts = if op_budget.is_some() {
+        SearchOptions {
+            time_limit: std::time::Duration::from_secs(3),
+            ..SearchOptions::default()
+        }
+    } else {
+        SearchOptions::default()
+    };
     let tr = match order {
         Some(o) => {
             let seq: Vec<usize> = o

@@ -881,21 +881,49 @@ impl<'a> State<'a> {
     /// Cheapest insertion of `city`: `(added length, gap g, waypoint)`
     /// (inserted after position `g`).
     fn best_insertion(&self, city: usize) -> (f64, isize, P) {
-        let mut best = (f64::INFINITY, -1, self.inst.anchors[city]);
         let c = city + 1;
+        // Lower bounds of every gap (the city's circumscribed ball), then
+        // exact evaluations in increasing order of the bound while it can
+        // still beat the best.
+        let r2 = 2.0 * self.inst.radius[city];
+        let centre = self.inst.centers[city];
+        let gaps = self.n() + 1;
+        let mut lbs: Vec<(f64, isize)> = Vec::with_capacity(gaps as usize);
         for g in -1..self.n() {
             let (wu, wv) = (self.pt(g), self.pt(g + 1));
             let (nu, nv) = (self.node(g), self.node(g + 1));
             let base = dist(wu, wv) + self.inst.excess(nu, nv);
             let ex = self.inst.excess(nu, c) + self.inst.excess(c, nv);
-            let lb = via(wu, self.inst.centers[city], wv) - 2.0 * self.inst.radius[city] + ex;
-            if lb - base >= best.0 {
-                continue;
-            }
+            lbs.push((via(wu, centre, wv) - r2 + ex - base, g));
+        }
+        let mut best = (f64::INFINITY, -1, self.inst.anchors[city]);
+        let eval = |g: isize| {
+            let (wu, wv) = (self.pt(g), self.pt(g + 1));
+            let (nu, nv) = (self.node(g), self.node(g + 1));
+            let base = dist(wu, wv) + self.inst.excess(nu, nv);
+            let ex = self.inst.excess(nu, c) + self.inst.excess(c, nv);
             let q = self.inst.city_point(city, wu, wv);
-            let d = via(wu, q, wv) + ex - base;
-            if d < best.0 {
-                best = (d, g, q);
+            (via(wu, q, wv) + ex - base, g, q)
+        };
+        loop {
+            // The smallest remaining bound (few evaluations: the bounds
+            // are tight for small cities).
+            let mut k = usize::MAX;
+            let mut lo = best.0;
+            for (i, &(lb, _)) in lbs.iter().enumerate() {
+                if lb < lo {
+                    lo = lb;
+                    k = i;
+                }
+            }
+            if k == usize::MAX {
+                break;
+            }
+            let g = lbs[k].1;
+            lbs[k].0 = f64::INFINITY;
+            let d = eval(g);
+            if d.0 < best.0 || (d.0 == best.0 && g < best.1) {
+                best = d;
             }
         }
         best
@@ -983,10 +1011,23 @@ fn ils<'a>(cur: State<'a>, opts: &SearchOptions, deadline: Instant) -> State<'a>
 /// `budget`; `required` cities are always visited (a tour longer than the
 /// budget is returned when the required ones alone do not fit).
 ///
-/// Greedy insertion by score per added length (re-shortening the tour by
-/// 2-opt / or-opt after every insertion), then `opts.kicks` rounds of:
-/// drop a few visited optional cities (deterministic pseudo-random), re-
-/// shorten, refill greedily, try swaps; keep the best by (score, -length).
+/// * Starts: greedy insertion by `score^α` per added length for a few `α`,
+///   and greedy fills with each of the best cities by score per detour
+///   forced in first (every city when the tours are short).
+/// * Improvement ([`op_improve`]) to a local optimum of: greedy fill (the
+///   tour re-shortened by 2-opt / or-opt when nothing fits), exchanges of a
+///   visited city for an unvisited one (higher score, or the same score and
+///   a shorter tour), and insertions of an unvisited city followed by
+///   ejections of the visited cities with the least score per saved length
+///   until the tour fits again (kept when the score rises).
+/// * Iterated local search over `opts.kicks` rounds: remove a few scattered
+///   visits or a run of consecutive ones (sometimes after a double-bridge
+///   kick), re-shorten, refill with a perturbed ratio, improve; accept
+///   better tours and, now and then, ones almost as good; return to the
+///   best after a stale stretch. The best by (score, -length) is returned.
+///
+/// Deterministic for a given instance and seed unless `opts.time_limit`
+/// cuts the search short.
 pub fn orienteering(
     inst: &Instance,
     scores: &[f64],
@@ -997,10 +1038,24 @@ pub fn orienteering(
     let t0 = Instant::now();
     let deadline = t0 + opts.time_limit;
     let n = inst.len();
-    let score = |c: usize| scores.get(c).copied().unwrap_or(0.0).max(0.0);
-    let req = |c: usize| required.get(c).copied().unwrap_or(false);
-    let must: Vec<usize> = (0..n).filter(|&c| req(c)).collect();
-    let cur = if must.is_empty() {
+    let op = Op {
+        score: (0..n)
+            .map(|c| {
+                let s = scores.get(c).copied().unwrap_or(0.0);
+                if s.is_finite() {
+                    s.max(0.0)
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+        req: (0..n)
+            .map(|c| required.get(c).copied().unwrap_or(false))
+            .collect(),
+        budget,
+    };
+    let must: Vec<usize> = (0..n).filter(|&c| op.req[c]).collect();
+    let base = if must.is_empty() {
         State::new(inst, Vec::new())
     } else {
         let t = search(
@@ -1018,30 +1073,23 @@ pub fn orienteering(
             wp: t.waypoints,
         }
     };
-    let total = |s: &State| s.seq.iter().map(|&c| score(c)).sum::<f64>();
-    let better = |a: &State, b: &State| {
-        let (sa, sb) = (total(a), total(b));
-        sa > sb + 1e-9 || ((sa - sb).abs() <= 1e-9 && a.length() < b.length() - 1e-9)
-    };
     // Starts: greedy fills with a few score exponents, and fills from each
     // of the 16 cities with the best score per detour forced in first (all
     // of them when the tours are short).
-    let base = cur.clone();
     let mut starts: Vec<State> = Vec::new();
     for alpha in [1.0, 0.5, 2.0] {
         let mut s = base.clone();
-        fill(&mut s, budget, &score, alpha, deadline);
+        op_fill(&mut s, &op, alpha, None, deadline);
         starts.push(s);
     }
     let mut firsts: Vec<(f64, usize)> = (0..n)
-        .filter(|&c| !req(c) && score(c) > 0.0)
+        .filter(|&c| !op.req[c] && op.score[c] > 0.0)
         .filter_map(|c| {
             let (add, _, _) = base.best_insertion(c);
-            (base.length() + add <= budget).then(|| (score(c) / add.max(1e-9), c))
+            (base.length() + add <= budget).then(|| (op.score[c] / add.max(1e-9), c))
         })
         .collect();
     firsts.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    // Short tours are cheap to refill: try every first city then.
     let small = starts.iter().map(|s| s.seq.len()).max().unwrap_or(0) <= 12;
     let k = if small { firsts.len() } else { 16 };
     for &(_, c) in firsts.iter().take(k) {
@@ -1051,107 +1099,205 @@ pub fn orienteering(
         let mut s = base.clone();
         let (_, g, q) = s.best_insertion(c);
         s.insert(c, g, q);
-        fill(&mut s, budget, &score, 1.0, deadline);
+        op_fill(&mut s, &op, 1.0, None, deadline);
         starts.push(s);
     }
-    let mut cur = starts
-        .into_iter()
-        .reduce(|a, b| if better(&b, &a) { b } else { a })
-        .unwrap_or(base);
-    swaps(&mut cur, budget, &score, &req, deadline);
-    let mut best = cur.clone();
+    // Chains: the best few distinct starts, improved, each searched for a
+    // share of half the rounds and time; the best chain gets the rest.
+    starts.sort_by(|a, b| {
+        if op.better(a, b) {
+            std::cmp::Ordering::Less
+        } else if op.better(b, a) {
+            std::cmp::Ordering::Greater
+        } else {
+            std::cmp::Ordering::Equal
+        }
+    });
+    let mut seen: Vec<Vec<usize>> = Vec::new();
+    let mut chains: Vec<State> = Vec::new();
+    for s in starts {
+        let mut key = s.seq.clone();
+        key.sort_unstable();
+        if !seen.contains(&key) {
+            seen.push(key);
+            chains.push(s);
+        }
+        if chains.len() == CHAINS {
+            break;
+        }
+    }
+    if chains.is_empty() {
+        chains.push(base);
+    }
     let mut rng = Rng(opts.seed);
+    let k = chains.len();
+    let first = opts.kicks / 2 / k;
+    let now = Instant::now();
+    let half = deadline.saturating_duration_since(now) / 2;
+    let mut best: Option<State> = None;
+    for (i, mut c) in chains.into_iter().enumerate() {
+        let until = (now + half * (i as u32 + 1) / k as u32).min(deadline);
+        op_improve(&mut c, &op, until);
+        let b = op_ils(c, &op, first, &mut rng, until);
+        if best.as_ref().is_none_or(|x| op.better(&b, x)) {
+            best = Some(b);
+        }
+    }
+    // (There is always a chain: `base` when there were no starts.)
+    let Some(best) = best else {
+        return State::new(inst, Vec::new()).tour();
+    };
+    let mut best = op_ils(best, &op, opts.kicks - first * k, &mut rng, deadline);
+    best.reopt_full();
+    best.tour()
+}
+
+/// Number of distinct starts the orienteering search runs chains from.
+const CHAINS: usize = 8;
+
+/// Unvisited cities tried by [`op_eject`] (the best by score per
+/// insertion length).
+const EJECT_TRIES: usize = 10;
+
+/// The iterated local search of [`orienteering`] from `cur` for `rounds`
+/// rounds (or until `deadline`): the best tour found.
+fn op_ils<'a>(
+    cur: State<'a>,
+    op: &Op,
+    rounds: usize,
+    rng: &mut Rng,
+    deadline: Instant,
+) -> State<'a> {
+    let n = cur.inst.len();
+    let mut cur = cur;
+    let mut best = cur.clone();
     let mut stale = 0;
-    for it in 0..opts.kicks {
+    for it in 0..rounds {
         if Instant::now() > deadline {
             break;
         }
+        let optional = cur.seq.iter().filter(|&&c| !op.req[c]).count();
+        if optional == 0 && it > 0 && cur.length() <= op.budget {
+            // Nothing to drop: only the fill could change the tour, and it
+            // has run.
+            let unvisited = (0..n).any(|c| op.score[c] > 0.0 && !cur.seq.contains(&c));
+            if !unvisited {
+                break;
+            }
+        }
         let mut cand = cur.clone();
-        let optional: Vec<usize> = (0..cand.seq.len()).filter(|&p| !req(cand.seq[p])).collect();
-        if optional.is_empty() && it > 0 {
-            break;
-        }
-        if rng.below(2) == 0 {
-            // A few scattered visits.
-            let drop = 1 + rng.below(3.min(optional.len().max(1)));
-            for _ in 0..drop {
-                let opt: Vec<usize> = (0..cand.seq.len()).filter(|&p| !req(cand.seq[p])).collect();
-                if opt.is_empty() {
-                    break;
-                }
-                let p = opt[rng.below(opt.len())];
-                cand.remove(p);
-            }
-        } else if !cand.seq.is_empty() {
-            // A run of consecutive visits.
-            let k = 1 + rng.below((cand.seq.len() / 3).max(2));
-            let at = rng.below(cand.seq.len());
-            let mut p = at.min(cand.seq.len() - 1);
-            for _ in 0..k {
-                if p >= cand.seq.len() {
-                    break;
-                }
-                if req(cand.seq[p]) {
-                    p += 1;
-                } else {
-                    cand.remove(p);
-                }
-            }
-        }
-        if rng.below(3) == 0 {
-            cand.kick(&mut rng);
-        }
+        let removed = op_perturb(&mut cand, op, rng);
         cand.local_search(deadline);
         let alpha = [1.0, 0.5, 1.5, 2.0][rng.below(4)];
-        fill(&mut cand, budget, &score, alpha, deadline);
-        swaps(&mut cand, budget, &score, &req, deadline);
+        // The dropped cities wait: the refill looks elsewhere first.
+        op_fill_with(
+            &mut cand,
+            op,
+            alpha,
+            Some(&mut *rng),
+            false,
+            &removed,
+            deadline,
+        );
+        op_improve(&mut cand, op, deadline);
         stale += 1;
-        if cand.length() <= budget {
-            let (sc, su) = (total(&cand), total(&cur));
-            if better(&cand, &cur) || (sc >= su * 0.97 && rng.below(8) == 0) {
+        if cand.length() <= op.budget {
+            let (sc, su) = (op.total(&cand), op.total(&cur));
+            if op.better(&cand, &cur) || (sc >= su * 0.97 && rng.below(6) == 0) {
                 cur = cand;
-                if better(&cur, &best) {
+                if op.better(&cur, &best) {
                     best = cur.clone();
                     stale = 0;
                 }
             }
         }
-        if stale >= 30 {
+        if stale >= 25 {
             cur = best.clone();
             stale = 0;
         }
     }
-    best.tour()
+    best
+}
+
+/// Scores (finite, non-negative), required flags and the length budget of
+/// an orienteering search.
+struct Op {
+    score: Vec<f64>,
+    req: Vec<bool>,
+    budget: f64,
+}
+
+impl Op {
+    fn total(&self, s: &State) -> f64 {
+        s.seq.iter().map(|&c| self.score[c]).sum()
+    }
+
+    /// `a` before `b` by (score, -length).
+    fn better(&self, a: &State, b: &State) -> bool {
+        let (sa, sb) = (self.total(a), self.total(b));
+        let tol = 1e-9 * (1.0 + sa.abs().max(sb.abs()));
+        sa > sb + tol || ((sa - sb).abs() <= tol && a.length() < b.length() - 1e-9)
+    }
+
+    fn unvisited(&self, s: &State) -> Vec<usize> {
+        let mut inside = vec![false; s.inst.len()];
+        for &c in &s.seq {
+            inside[c] = true;
+        }
+        (0..s.inst.len())
+            .filter(|&c| !inside[c] && self.score[c] > 0.0)
+            .collect()
+    }
+}
+
+/// Length saved by removing the visit at `p` with the neighbouring
+/// waypoints kept (a lower bound of what re-optimising them saves).
+fn removal_saving(s: &State, p: usize) -> f64 {
+    let pp = p as isize;
+    s.leg(pp) + s.leg(pp + 1)
+        - dist(s.pt(pp - 1), s.pt(pp + 1))
+        - s.inst.excess(s.node(pp - 1), s.node(pp + 1))
 }
 
 /// Greedy insertion by `score^alpha` per added length while the budget
-/// allows.
-fn fill(s: &mut State, budget: f64, score: &dyn Fn(usize) -> f64, alpha: f64, deadline: Instant) {
+/// allows; the ratios are multiplied by a random factor in `[1, 1.5)` when
+/// `noise` is given. When nothing fits the tour is re-shortened (2-opt /
+/// or-opt) and the fill tried again, unless `quick`.
+fn op_fill_with(
+    s: &mut State,
+    op: &Op,
+    alpha: f64,
+    mut noise: Option<&mut Rng>,
+    quick: bool,
+    skip: &[usize],
+    deadline: Instant,
+) {
     loop {
         if Instant::now() > deadline {
             return;
         }
         let len = s.length();
-        let mut inside = vec![false; s.inst.len()];
-        for &c in &s.seq {
-            inside[c] = true;
-        }
         let mut best: Option<(f64, usize, isize, P)> = None;
-        for (c, &done) in inside.iter().enumerate() {
-            if done || score(c) <= 0.0 {
+        for c in op.unvisited(s) {
+            if skip.contains(&c) {
                 continue;
             }
             let (add, g, q) = s.best_insertion(c);
-            if len + add > budget {
+            if len + add > op.budget {
                 continue;
             }
-            let ratio = score(c).powf(alpha) / add.max(1e-9);
+            let mut ratio = op.score[c].powf(alpha) / add.max(1e-9);
+            if let Some(r) = noise.as_deref_mut() {
+                ratio *= 1.0 + 0.5 * (r.next() >> 11) as f64 / (1u64 << 53) as f64;
+            }
             if best.as_ref().is_none_or(|b| ratio > b.0) {
                 best = Some((ratio, c, g, q));
             }
         }
         let Some((_, c, g, q)) = best else {
-            // Nothing fits: shorten and try once more.
+            if quick {
+                return;
+            }
             let before = s.length();
             s.local_search(deadline);
             if s.length() < before - s.eps() {
@@ -1160,59 +1306,222 @@ fn fill(s: &mut State, budget: f64, score: &dyn Fn(usize) -> f64, alpha: f64, de
             return;
         };
         s.insert(c, g, q);
+        // The cheapest-gap insertion with its neighbours re-optimised can
+        // still leave the tour over the budget by rounding; undo then.
+        if s.length() > op.budget {
+            if let Some(p) = s.seq.iter().position(|&x| x == c) {
+                s.remove(p);
+            }
+            return;
+        }
     }
 }
 
-/// Replace a visited optional city by an unvisited one of higher score
-/// when the budget allows (best pair first), until none helps.
-fn swaps(
-    s: &mut State,
-    budget: f64,
-    score: &dyn Fn(usize) -> f64,
-    req: &dyn Fn(usize) -> bool,
-    deadline: Instant,
-) {
-    for _ in 0..s.inst.len() {
+/// [`op_fill_with`], re-shortening when nothing fits.
+fn op_fill(s: &mut State, op: &Op, alpha: f64, noise: Option<&mut Rng>, deadline: Instant) {
+    op_fill_with(s, op, alpha, noise, false, &[], deadline);
+}
+
+/// The best exchange of one visited optional city for one unvisited city
+/// within the budget: a higher total score, or the same score and a tour
+/// shorter by more than `1e-7` of its length. Applied if found.
+fn op_exchange(s: &mut State, op: &Op, deadline: Instant) -> bool {
+    let unvisited = op.unvisited(s);
+    let len0 = s.length();
+    let shorter = 1e-7 * (1.0 + len0);
+    // (score gain, new length, removed position, city, gap, waypoint)
+    let mut best: Option<(f64, f64, usize, usize, isize, P)> = None;
+    // Cheapest insertions into `s` once; with the saving of a removal they
+    // bound the exchanges, of which only the promising ones are evaluated
+    // (the re-optimised neighbours move by at most a few radii).
+    let ins: Vec<f64> = unvisited.iter().map(|&u| s.best_insertion(u).0).collect();
+    let tol = 8.0 * s.inst.radius.iter().cloned().fold(0.0, f64::max) + 1e-9;
+    for p in 0..s.seq.len() {
+        if Instant::now() > deadline {
+            break;
+        }
+        let c = s.seq[p];
+        if op.req[c] {
+            continue;
+        }
+        let pp = p as isize;
+        let (a, b) = (s.pt(pp - 1), s.pt(pp + 1));
+        let (na, nb) = (s.node(pp - 1), s.node(pp + 1));
+        let merged = dist(a, b) + s.inst.excess(na, nb);
+        let after = len0 - removal_saving(s, p);
+        let mut r: Option<State> = None;
+        for (k, &u) in unvisited.iter().enumerate() {
+            let gain = op.score[u] - op.score[c];
+            if gain < -1e-9 || best.as_ref().is_some_and(|b| gain < b.0 - 1e-9) {
+                continue;
+            }
+            let into_gap = via(a, s.inst.centers[u], b) - 2.0 * s.inst.radius[u]
+                + s.inst.excess(na, u + 1)
+                + s.inst.excess(u + 1, nb)
+                - merged;
+            let est = after + ins[k].min(into_gap) - tol;
+            if est > op.budget || (gain <= 1e-9 && est >= len0 - shorter) {
+                continue;
+            }
+            let r = r.get_or_insert_with(|| {
+                let mut r = s.clone();
+                r.remove(p);
+                r
+            });
+            let (add, g, q) = r.best_insertion(u);
+            let new = r.length() + add;
+            if new > op.budget {
+                continue;
+            }
+            let improves = gain > 1e-9 || new < len0 - shorter;
+            if !improves {
+                continue;
+            }
+            let ahead = best
+                .as_ref()
+                .is_none_or(|b| gain > b.0 + 1e-9 || ((gain - b.0).abs() <= 1e-9 && new < b.1));
+            if ahead {
+                best = Some((gain, new, p, u, g, q));
+            }
+        }
+    }
+    let Some((_, _, p, u, g, q)) = best else {
+        return false;
+    };
+    let keep = s.clone();
+    s.remove(p);
+    s.insert(u, g, q);
+    if s.length() > op.budget || !op.better(s, &keep) {
+        *s = keep;
+        return false;
+    }
+    true
+}
+
+/// Insertion of an unvisited city at its cheapest gap, then ejections of
+/// the optional visits with the least score per saved length until the
+/// tour fits, and a greedy refill: the best such tour replaces `s` when it
+/// is better by (score, -length).
+fn op_eject(s: &mut State, op: &Op, deadline: Instant) -> bool {
+    let mut best: Option<State> = None;
+    let s_score = op.total(s);
+    // The unvisited cities with the best score per insertion length.
+    let mut cand: Vec<(f64, usize)> = op
+        .unvisited(s)
+        .into_iter()
+        .map(|u| (op.score[u] / s.best_insertion(u).0.max(1e-12), u))
+        .collect();
+    cand.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    cand.truncate(EJECT_TRIES);
+    for (_, u) in cand {
+        if Instant::now() > deadline {
+            break;
+        }
+        let mut t = s.clone();
+        let (_, g, q) = t.best_insertion(u);
+        t.insert(u, g, q);
+        let mut lost = 0.0;
+        let mut ok = true;
+        while t.length() > op.budget {
+            let pick = (0..t.seq.len())
+                .filter(|&p| t.seq[p] != u && !op.req[t.seq[p]])
+                .map(|p| (op.score[t.seq[p]] / removal_saving(&t, p).max(1e-12), p))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let Some((_, p)) = pick else {
+                ok = false;
+                break;
+            };
+            lost += op.score[t.seq[p]];
+            if lost > op.score[u] + 1e-9 {
+                ok = false;
+                break;
+            }
+            t.remove(p);
+        }
+        if !ok {
+            continue;
+        }
+        // A quick refill first; the re-shortening (2-opt / or-opt) only
+        // for the candidates that keep the score.
+        op_fill_with(&mut t, op, 1.0, None, true, &[], deadline);
+        if op.total(&t) < s_score - 1e-9 {
+            continue;
+        }
+        op_fill(&mut t, op, 1.0, None, deadline);
+        if t.length() > op.budget || op.total(&t) < s_score - 1e-9 {
+            continue;
+        }
+        let ahead = match &best {
+            None => op.better(&t, s),
+            Some(b) => op.better(&t, b),
+        };
+        if ahead {
+            best = Some(t);
+        }
+    }
+    match best {
+        Some(b) => {
+            *s = b;
+            true
+        }
+        None => false,
+    }
+}
+
+/// [`op_fill`], [`op_exchange`] and [`op_eject`] until none improves.
+fn op_improve(s: &mut State, op: &Op, deadline: Instant) {
+    for _ in 0..4 * s.inst.len() + 8 {
         if Instant::now() > deadline {
             return;
         }
-        let mut inside = vec![false; s.inst.len()];
-        for &c in &s.seq {
-            inside[c] = true;
+        op_fill(s, op, 1.0, None, deadline);
+        if op_exchange(s, op, deadline) {
+            continue;
         }
-        let mut best: Option<(f64, State)> = None;
-        for p in 0..s.seq.len() {
-            let c = s.seq[p];
-            if req(c) {
-                continue;
-            }
-            let mut r = s.clone();
-            r.remove(p);
-            let base = r.length();
-            for (u, &done) in inside.iter().enumerate() {
-                if done || score(u) <= score(c) + 1e-9 {
-                    continue;
-                }
-                let (add, g, q) = r.best_insertion(u);
-                if base + add > budget {
-                    continue;
-                }
-                let gain = score(u) - score(c);
-                if best.as_ref().is_none_or(|b| gain > b.0) {
-                    let mut t = r.clone();
-                    t.insert(u, g, q);
-                    best = Some((gain, t));
-                }
-            }
-        }
-        match best {
-            Some((_, t)) => {
-                *s = t;
-                fill(s, budget, score, 1.0, deadline);
-            }
-            None => return,
+        if !op_eject(s, op, deadline) {
+            return;
         }
     }
+}
+
+/// Drops a few scattered optional visits or a run of consecutive ones,
+/// sometimes after a double-bridge kick.
+fn op_perturb(s: &mut State, op: &Op, rng: &mut Rng) -> Vec<usize> {
+    if rng.below(4) == 0 {
+        s.kick(rng);
+    }
+    let m = s.seq.len();
+    let mut removed = Vec::new();
+    if m == 0 {
+        return removed;
+    }
+    if rng.below(2) == 0 {
+        let drop = 1 + rng.below((m / 5).max(3));
+        for _ in 0..drop {
+            let opt: Vec<usize> = (0..s.seq.len()).filter(|&p| !op.req[s.seq[p]]).collect();
+            if opt.is_empty() {
+                break;
+            }
+            let p = opt[rng.below(opt.len())];
+            removed.push(s.seq[p]);
+            s.remove(p);
+        }
+    } else {
+        let k = 1 + rng.below((m * 3 / 5).max(2));
+        let mut p = rng.below(m);
+        for _ in 0..k {
+            if p >= s.seq.len() {
+                break;
+            }
+            if op.req[s.seq[p]] {
+                p += 1;
+            } else {
+                removed.push(s.seq[p]);
+                s.remove(p);
+            }
+        }
+    }
+    removed
 }
 
 /// Waypoints pulled the fraction `inset` (clamped to `[0, 1]`) of the way
