@@ -102,8 +102,7 @@ fn op_and_ktsp_data_check_and_build() {
         assert_eq!(b.cities, inst.size, "{rel}");
         match kind {
             Kind::Op => {
-                // Two controls plus the epigraph control of ∫‖w‖.
-                assert_eq!((b.nx, b.nu), (2, 3));
+                assert_eq!((b.nx, b.nu), (2, 2));
                 assert_eq!(b.tf.0, f64::NEG_INFINITY);
             }
             _ => {
