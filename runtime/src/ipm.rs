@@ -42,7 +42,7 @@ use faer::{Conj, MatMut, Par, Side, Spec};
 
 use crate::nlp::Nlp;
 use crate::sparse::{a_mul_add, assemble, at_mul_add};
-use crate::sqp::{build_solution, residuals, Bounds, Work};
+use crate::sqp::{build_solution, limit_status, residuals, Bounds, Work};
 use crate::transcribe::{initial_point, layout};
 use crate::{Residuals, Solution, SolveError, SolveOptions, Status};
 
@@ -977,20 +977,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         } else {
             n_accept = 0;
         }
-        if iter >= opts.max_iter {
-            status = if acceptable {
-                Status::Acceptable
-            } else {
-                Status::IterationLimit
-            };
-            break;
-        }
-        if opts.time_limit.is_some_and(|tl| start.elapsed() >= tl) {
-            status = if acceptable {
-                Status::Acceptable
-            } else {
-                Status::TimeLimit
-            };
+        if let Some(s) = limit_status(iter, acceptable, start, opts) {
+            status = s;
             break;
         }
         iter += 1;

@@ -178,6 +178,29 @@ pub(crate) fn residuals(
     }
 }
 
+/// The status at the iteration or wall-clock limit (`Acceptable` when the
+/// point is acceptable), or `None` while neither is reached. Shared by the
+/// SQP and the interior-point loop.
+pub(crate) fn limit_status(
+    iter: usize,
+    acceptable: bool,
+    start: Instant,
+    opts: &SolveOptions,
+) -> Option<Status> {
+    let limit = if iter >= opts.max_iter {
+        Status::IterationLimit
+    } else if opts.time_limit.is_some_and(|tl| start.elapsed() >= tl) {
+        Status::TimeLimit
+    } else {
+        return None;
+    };
+    Some(if acceptable {
+        Status::Acceptable
+    } else {
+        limit
+    })
+}
+
 fn unscale(zs: &[f64], d: &[f64], out: &mut [f64]) {
     for ((o, z), d) in out.iter_mut().zip(zs).zip(d) {
         *o = z * d;
@@ -355,20 +378,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         } else {
             n_accept = 0;
         }
-        if iter >= opts.max_iter {
-            status = if acceptable {
-                Status::Acceptable
-            } else {
-                Status::IterationLimit
-            };
-            break;
-        }
-        if opts.time_limit.is_some_and(|tl| start.elapsed() >= tl) {
-            status = if acceptable {
-                Status::Acceptable
-            } else {
-                Status::TimeLimit
-            };
+        if let Some(s) = limit_status(iter, acceptable, start, opts) {
+            status = s;
             break;
         }
         iter += 1;
