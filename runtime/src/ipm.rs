@@ -733,24 +733,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let n = nlp.lay.nvar;
     let m = nlp.lay.ncon;
     let d = nlp.lay.dvar.clone();
-    let bd = Bounds {
-        vlo: nlp.lay.var_lo.iter().zip(&d).map(|(l, d)| l / d).collect(),
-        vhi: nlp.lay.var_hi.iter().zip(&d).map(|(h, d)| h / d).collect(),
-        clo: nlp
-            .lay
-            .con_lo
-            .iter()
-            .zip(&nlp.rcon)
-            .map(|(l, r)| l * r)
-            .collect(),
-        chi: nlp
-            .lay
-            .con_hi
-            .iter()
-            .zip(&nlp.rcon)
-            .map(|(h, r)| h * r)
-            .collect(),
-    };
+    let bd = Bounds::scaled(&nlp);
     let mut st = Sets::new(&bd, nlp.fixed());
     // IPOPT's `bound_relax_factor`: finite bounds of free variables are
     // relaxed by 1e-8 (relative); the final point is projected back into

@@ -96,6 +96,21 @@ pub(crate) struct Bounds {
     pub(crate) chi: Vec<f64>,
 }
 
+impl Bounds {
+    /// Variable and row bounds in the NLP's scaled units (`z / d`, `r ⊙ c`).
+    pub(crate) fn scaled(nlp: &Nlp) -> Bounds {
+        let lay = &nlp.lay;
+        let d = &lay.dvar;
+        let rows = |b: &[f64]| b.iter().zip(&nlp.rcon).map(|(b, r)| b * r).collect();
+        Bounds {
+            vlo: lay.var_lo.iter().zip(d).map(|(l, d)| l / d).collect(),
+            vhi: lay.var_hi.iter().zip(d).map(|(h, d)| h / d).collect(),
+            clo: rows(&lay.con_lo),
+            chi: rows(&lay.con_hi),
+        }
+    }
+}
+
 fn viol1(c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
     c.iter()
         .zip(lo.iter().zip(hi))
@@ -230,24 +245,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let n = nlp.lay.nvar;
     let m = nlp.lay.ncon;
     let d = nlp.lay.dvar.clone();
-    let bd = Bounds {
-        vlo: nlp.lay.var_lo.iter().zip(&d).map(|(l, d)| l / d).collect(),
-        vhi: nlp.lay.var_hi.iter().zip(&d).map(|(h, d)| h / d).collect(),
-        clo: nlp
-            .lay
-            .con_lo
-            .iter()
-            .zip(&nlp.rcon)
-            .map(|(l, r)| l * r)
-            .collect(),
-        chi: nlp
-            .lay
-            .con_hi
-            .iter()
-            .zip(&nlp.rcon)
-            .map(|(h, r)| h * r)
-            .collect(),
-    };
+    let bd = Bounds::scaled(&nlp);
     let mut z: Vec<f64> = zu0.iter().zip(&d).map(|(z, d)| z / d).collect();
     let mut zu = zu0;
     let mut zt = vec![0.0; n];
