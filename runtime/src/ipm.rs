@@ -46,6 +46,12 @@ use crate::sqp::{build_solution, limit_status, residuals, Bounds, Work};
 use crate::transcribe::{initial_point, layout};
 use crate::{Residuals, Solution, SolveError, SolveOptions, Status};
 
+/// IPOPT's κ_Σ safeguard: a bound multiplier `z` on a gap `g` is kept
+/// within a factor κ_Σ of the primal-dual value `μ / g`.
+fn kappa_sigma(z: f64, mu: f64, g: f64) -> f64 {
+    z.min(KAPPA_SIGMA * mu / g).max(mu / (KAPPA_SIGMA * g))
+}
+
 /// A bound at or beyond this magnitude is infinite (IPOPT's 1e19).
 const BIG: f64 = 1e19;
 // Barrier and line-search constants of IPOPT.
@@ -832,6 +838,9 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut ds = vec![0.0; m];
     let mut dyy = vec![0.0; m];
     let mut work = Work { gl: vec![0.0; n] };
+    // Per-iteration buffers of the step computation.
+    let (mut gphi, mut jtr, mut jty) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut rr, mut ycur, mut gbar_s) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let mut nfact = 0usize;
 
     // Least-squares multipliers: [[I, Jᵀ], [J, −δ]] [w; y] = [−(∇f − z_L + z_U); 0].
@@ -997,14 +1006,11 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // the KKT system; ζ only damps the Gauss–Newton matrix
         // (Levenberg–Marquardt), so that a fixed point is a stationary
         // point of the violation itself.
-        let mut gphi = vec![0.0; n];
-        let mut jtr = vec![0.0; n];
+        jtr.fill(0.0);
         if resto {
-            let mut rr: Vec<f64> = r.iter().map(|v| rho_r * v).collect();
+            gphi.fill(0.0);
             for i in 0..m {
-                if !st.active[i] {
-                    rr[i] = 0.0;
-                }
+                rr[i] = if st.active[i] { rho_r * r[i] } else { 0.0 };
             }
             at_mul_add(&nlp.jac, &rr, &mut jtr);
         } else {
@@ -1028,9 +1034,13 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         }
         // y used in the right-hand side (0 in restoration: there `y` is the
         // linearised residual itself).
-        let ycur: Vec<f64> = if resto { vec![0.0; m] } else { it.y.clone() };
+        if resto {
+            ycur.fill(0.0);
+        } else {
+            ycur.copy_from_slice(&it.y);
+        }
         let dbase = if resto { 1.0 / rho_r } else { 0.0 };
-        let mut gbar_s = vec![0.0; m];
+        gbar_s.fill(0.0);
         for i in 0..m {
             if st.eq[i] {
                 dyv[i] = dbase + DC_STATIC;
@@ -1054,7 +1064,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             }
         }
         // Right-hand side.
-        let mut jty = vec![0.0; n];
+        jty.fill(0.0);
         at_mul_add(&nlp.jac, &ycur, &mut jty);
         for j in 0..n {
             rhs[j] = if st.fixed[j] {
@@ -1432,32 +1442,24 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             if st.hl[j] {
                 it.zl[j] += az * dzl[j];
                 let g = it.x[j] - st.xl[j];
-                it.zl[j] = it.zl[j]
-                    .min(KAPPA_SIGMA * mu_k / g)
-                    .max(mu_k / (KAPPA_SIGMA * g));
+                it.zl[j] = kappa_sigma(it.zl[j], mu_k, g);
             }
             if st.hu[j] {
                 it.zu[j] += az * dzu[j];
                 let g = st.xu[j] - it.x[j];
-                it.zu[j] = it.zu[j]
-                    .min(KAPPA_SIGMA * mu_k / g)
-                    .max(mu_k / (KAPPA_SIGMA * g));
+                it.zu[j] = kappa_sigma(it.zu[j], mu_k, g);
             }
         }
         for i in 0..m {
             if st.sl[i] {
                 it.vl[i] += az * dvl[i];
                 let g = it.s[i] - st.cl[i];
-                it.vl[i] = it.vl[i]
-                    .min(KAPPA_SIGMA * mu_k / g)
-                    .max(mu_k / (KAPPA_SIGMA * g));
+                it.vl[i] = kappa_sigma(it.vl[i], mu_k, g);
             }
             if st.su[i] {
                 it.vu[i] += az * dvu[i];
                 let g = st.cu[i] - it.s[i];
-                it.vu[i] = it.vu[i]
-                    .min(KAPPA_SIGMA * mu_k / g)
-                    .max(mu_k / (KAPPA_SIGMA * g));
+                it.vu[i] = kappa_sigma(it.vu[i], mu_k, g);
             }
         }
         unscale(&it.x, &d, &mut zu);
