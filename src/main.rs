@@ -83,8 +83,9 @@ enum Command {
         /// SQP step acceptance.
         #[arg(long, value_enum, default_value = "filter")]
         line_search: solve::LineSearchArg,
-        /// NLP algorithm: SQP (clarabel QPs) or interior point.
-        #[arg(long, value_enum, default_value = "sqp")]
+        /// NLP algorithm: auto (interior point, SQP fallback), SQP
+        /// (clarabel QPs) or interior point.
+        #[arg(long, value_enum, default_value = "auto")]
         nlp: solve::NlpArg,
         /// Wall-clock limit in seconds.
         #[arg(long)]

@@ -50,6 +50,9 @@ impl LineSearchArg {
 /// NLP algorithm of `tgxc solve --nlp`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum NlpArg {
+    /// The interior point first, the SQP from the same start when its
+    /// answer does not converge or fails the exact verification.
+    Auto,
     /// SQP with clarabel QP subproblems.
     Sqp,
     /// Primal-dual interior point (IPOPT's algorithm), one sparse LDLᵀ
@@ -61,6 +64,7 @@ pub enum NlpArg {
 impl NlpArg {
     fn get(self) -> Algorithm {
         match self {
+            NlpArg::Auto => Algorithm::Auto,
             NlpArg::Sqp => Algorithm::Sqp,
             NlpArg::InteriorPoint => Algorithm::InteriorPoint,
         }

@@ -221,6 +221,23 @@ pub enum Algorithm {
     /// ignored (always the filter); `iterations` counts interior-point
     /// iterations and `qp_iterations` KKT factorisations.
     InteriorPoint,
+    /// The interior point first; when it stops without converging
+    /// (`Optimal` / `Acceptable`), the SQP from the same start within what
+    /// is left of the time limit, keeping whichever answer converged (or,
+    /// neither, the one with the smaller primal residual). The strategies
+    /// also fall back when the interior point's answer fails the exact
+    /// verification.
+    Auto,
+}
+
+impl Algorithm {
+    /// The first algorithm [`Algorithm::Auto`] runs, else `self`.
+    pub fn first(self) -> Algorithm {
+        match self {
+            Algorithm::Auto => Algorithm::InteriorPoint,
+            a => a,
+        }
+    }
 }
 
 /// How the SQP accepts a step along the QP direction.
@@ -366,7 +383,47 @@ pub fn solve(model: &dyn Model, opts: &SolveOptions) -> Result<Solution, SolveEr
     match opts.algorithm {
         Algorithm::Sqp => sqp::solve(model, opts),
         Algorithm::InteriorPoint => ipm::solve(model, opts),
+        Algorithm::Auto => {
+            let first = ipm::solve(model, opts);
+            let converged = |s: &Solution| matches!(s.status, Status::Optimal | Status::Acceptable);
+            if first.as_ref().is_ok_and(converged) {
+                return first;
+            }
+            let Some(so) =
+                fallback_options(opts, first.as_ref().map_or(Duration::ZERO, |s| s.wall))
+            else {
+                return first;
+            };
+            let second = sqp::solve(model, &so);
+            match (first, second) {
+                (Ok(a), Ok(b)) => {
+                    let wall = a.wall + b.wall;
+                    let keep_b = converged(&b) || b.residuals.primal < a.residuals.primal;
+                    let mut s = if keep_b { b } else { a };
+                    s.wall = wall;
+                    Ok(s)
+                }
+                (Err(_), b) => b,
+                (a, Err(_)) => a,
+            }
+        }
     }
+}
+
+/// Options of the SQP fallback of [`Algorithm::Auto`] after a first solve
+/// that took `spent`: the same options with the remaining time limit, or
+/// `None` when no time is left.
+pub fn fallback_options(opts: &SolveOptions, spent: Duration) -> Option<SolveOptions> {
+    let mut so = opts.clone();
+    so.algorithm = Algorithm::Sqp;
+    if let Some(l) = opts.time_limit {
+        let left = l.checked_sub(spent)?;
+        if left < Duration::from_millis(50) {
+            return None;
+        }
+        so.time_limit = Some(left);
+    }
+    Some(so)
 }
 
 impl PhaseSolution {

@@ -230,6 +230,11 @@ pub struct Hints {
     pub heading: Option<(usize, f64)>,
     /// Upper bound on the speed of the plane point, if known.
     pub max_speed: Option<f64>,
+    /// The controls that are the time derivatives of `velocity` (double
+    /// integrator `position'' = a`), if any.
+    pub acceleration: Option<[usize; 2]>,
+    /// Upper bound on the norm of `acceleration`, if known.
+    pub max_accel: Option<f64>,
     /// Per functional, the lower bound of a simple constraint
     /// `functional >= bound` (e.g. a dwell time `tau[i]`).
     pub lower_bounds: Vec<Option<f64>>,

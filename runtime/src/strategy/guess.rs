@@ -247,7 +247,25 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
             h.time_budget = (budget.is_finite() && budget >= 0.0).then_some(budget);
         }
         if h.max_speed.is_none() {
-            h.max_speed = max_speed(problem, &h, &v)?;
+            let cols = match (h.velocity, h.position_rate) {
+                (Some(v), _) => Some(v),
+                (None, Some(w)) => Some([nx + w[0], nx + w[1]]),
+                _ => None,
+            };
+            if let Some(cols) = cols {
+                h.max_speed = max_norm(problem, cols, &v)?;
+            }
+        }
+        if let (None, Some(vel)) = (h.max_accel, h.velocity) {
+            // Double integrator: the velocity states' rates are controls.
+            let j = dense_jac(&problem.dynamics, &v)?;
+            let d: Vec<Option<usize>> = vel.iter().map(|&s| unit(&j[s])).collect();
+            if let [Some(a), Some(b)] = d[..] {
+                if a >= nx && b >= nx && a != b && a < nx + problem.nu() && b < nx + problem.nu() {
+                    h.acceleration = Some([a - nx, b - nx]);
+                    h.max_accel = max_norm(problem, [a, b], &v)?;
+                }
+            }
         }
     }
     Ok(h)
@@ -293,15 +311,12 @@ fn heading(
     Ok(None)
 }
 
-/// The largest speed along the axes and diagonals that every bound and path
-/// constraint on the velocity (or position-rate) variables allows.
-fn max_speed(problem: &Problem, h: &Hints, v0: &[f64]) -> Result<Option<f64>, EvalError> {
+/// The largest norm of the pair of phase-point columns `cols` (velocity
+/// states, position-rate or acceleration controls) along the axes and
+/// diagonals that every bound and path constraint on those columns alone
+/// allows.
+fn max_norm(problem: &Problem, cols: [usize; 2], v0: &[f64]) -> Result<Option<f64>, EvalError> {
     let nx = problem.nx();
-    let cols: [usize; 2] = match (h.velocity, h.position_rate) {
-        (Some(v), _) => v,
-        (None, Some(w)) => [nx + w[0], nx + w[1]],
-        _ => return Ok(None),
-    };
     let bounds: Vec<(f64, f64)> = cols
         .iter()
         .map(|&c| {
@@ -561,16 +576,45 @@ pub fn seed_with_order(
             speed = (length / (0.98 * travel)).min(vm);
         }
     }
-    // Timeline of (t, position) knots: each leg at `speed`, then a dwell
-    // at the inset waypoint for the required duration (none for a bare
-    // visit: the sequenced strategy makes those zero-length point visits).
+    // A double integrator whose acceleration limit is short of the guess
+    // speed over a typical segment (braking takes longer than a leg, as in
+    // the kinematic TSP) cannot turn the polyline's corners at speed: the
+    // guess then stops at every knot, flying each segment with the
+    // time-optimal bang-coast-bang profile at the same fraction of both
+    // limits, so it is dynamically consistent (not a velocity that jumps
+    // at every corner).
+    let profile = match (hints.velocity, hints.acceleration, hints.max_accel) {
+        (Some(_), Some(_), Some(amax)) if op_budget.is_none() && amax > 0.0 => {
+            let am = amax * speed_fraction;
+            let mut seg: Vec<f64> = legs
+                .iter()
+                .flat_map(|l| {
+                    l.windows(2)
+                        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                })
+                .filter(|&d| d > 1e-12)
+                .collect();
+            seg.sort_by(f64::total_cmp);
+            let median = seg.get(seg.len() / 2).copied().unwrap_or(0.0);
+            (median > 0.0 && speed * speed / am > median).then_some(Profile { vm: speed, am })
+        }
+        _ => None,
+    };
+    // Timeline of (t, position) knots: each leg at `speed` (or along the
+    // profile), then a dwell at the inset waypoint for the required
+    // duration (none for a bare visit: the sequenced strategy makes those
+    // zero-length point visits).
     let mut knots: Vec<(f64, [f64; 2])> = vec![(0.0, start)];
     let mut t = 0.0;
     let mut times = Vec::with_capacity(tr.order.len());
     for (k, leg) in legs.iter().enumerate() {
         for &p in leg.iter().skip(1) {
             let last = knots.last().map_or(start, |k| k.1);
-            t += (p[0] - last[0]).hypot(p[1] - last[1]) / speed.max(1e-9);
+            let d = (p[0] - last[0]).hypot(p[1] - last[1]);
+            t += match profile {
+                Some(pr) => pr.duration(d),
+                None => d / speed.max(1e-9),
+            };
             knots.push((t, p));
         }
         if let Some(&c) = tr.order.get(k) {
@@ -607,6 +651,7 @@ pub fn seed_with_order(
     });
     let knots = Arc::new(knots);
     let vel = hints.velocity;
+    let acc = hints.acceleration;
     let rate = hints.position_rate;
     let mid: Vec<f64> = problem.states.iter().map(|s| mid_of(s.lo, s.hi)).collect();
     let umid: Vec<f64> = problem
@@ -629,10 +674,29 @@ pub fn seed_with_order(
         let (tb, pb) = knots[k.min(knots.len() - 1)];
         let dt = (tb - ta).max(1e-12);
         let s = ((tau - ta) / dt).clamp(0.0, 1.0);
-        let p = [pa[0] + s * (pb[0] - pa[0]), pa[1] + s * (pb[1] - pa[1])];
-        let w = [(pb[0] - pa[0]) / dt, (pb[1] - pa[1]) / dt];
         let mut x = mid.clone();
         let mut u = umid.clone();
+        let (p, w) = match (profile, acc) {
+            (Some(pr), Some(ac)) => {
+                let len = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
+                let dir = if len > 1e-12 {
+                    [(pb[0] - pa[0]) / len, (pb[1] - pa[1]) / len]
+                } else {
+                    [0.0, 0.0]
+                };
+                let (d, sp, ac_along) = pr.at(len, dt, (tau - ta).clamp(0.0, dt));
+                u[ac[0]] = ac_along * dir[0];
+                u[ac[1]] = ac_along * dir[1];
+                (
+                    [pa[0] + d * dir[0], pa[1] + d * dir[1]],
+                    [sp * dir[0], sp * dir[1]],
+                )
+            }
+            _ => (
+                [pa[0] + s * (pb[0] - pa[0]), pa[1] + s * (pb[1] - pa[1])],
+                [(pb[0] - pa[0]) / dt, (pb[1] - pa[1]) / dt],
+            ),
+        };
         x[pos[0]] = p[0];
         x[pos[1]] = p[1];
         if let Some(vv) = vel {
@@ -662,6 +726,57 @@ pub fn seed_with_order(
         guess,
         waypoints: tr.waypoints,
     })
+}
+
+/// Rest-to-rest travel along a straight segment at acceleration `am` and
+/// speed at most `vm` (accelerate, coast, brake: the time-optimal profile).
+#[derive(Clone, Copy, Debug)]
+struct Profile {
+    vm: f64,
+    am: f64,
+}
+
+impl Profile {
+    /// Acceleration time and peak speed over a segment of length `len`.
+    fn ramp(&self, len: f64) -> (f64, f64) {
+        if len * self.am >= self.vm * self.vm {
+            (self.vm / self.am, self.vm)
+        } else {
+            let t1 = (len / self.am).sqrt();
+            (t1, self.am * t1)
+        }
+    }
+
+    fn duration(&self, len: f64) -> f64 {
+        if len <= 0.0 {
+            return 0.0;
+        }
+        let (t1, vp) = self.ramp(len);
+        2.0 * t1 + (len - vp * t1) / vp
+    }
+
+    /// Distance covered, speed and acceleration along the segment at time
+    /// `tau` of a traversal lasting `dt` (the profile stretched to `dt`
+    /// when `dt` exceeds the minimum).
+    fn at(&self, len: f64, dt: f64, tau: f64) -> (f64, f64, f64) {
+        if len <= 0.0 || dt <= 0.0 {
+            return (0.0, 0.0, 0.0);
+        }
+        // A slower traversal uses the same shape with a lower acceleration:
+        // a(t) scaled by (T_min / dt)^2 covers `len` in `dt`.
+        let tmin = self.duration(len);
+        let k = (tmin / dt).min(1.0);
+        let (t1, vp) = self.ramp(len);
+        let (t1, vp, am) = (t1 / k, vp * k, self.am * k * k);
+        if tau < t1 {
+            (0.5 * am * tau * tau, am * tau, am)
+        } else if tau < dt - t1 {
+            (0.5 * am * t1 * t1 + vp * (tau - t1), vp, 0.0)
+        } else {
+            let r = dt - tau;
+            (len - 0.5 * am * r * r, am * r, -am)
+        }
+    }
 }
 
 /// Dwell of a member in the guess: the largest lower bound of a

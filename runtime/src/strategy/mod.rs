@@ -21,7 +21,7 @@ use std::time::Duration;
 use crate::model::EvalError;
 use crate::tgraph::{FunctionalKind, Problem};
 use crate::verify::{verify, Report, SolutionTrajectory, Tolerances};
-use crate::{solve, Guess, Solution, SolveError, SolveOptions, Status};
+use crate::{solve, Algorithm, Guess, Solution, SolveError, SolveOptions, Status};
 pub use direct::{DirectModel, Unsupported};
 
 /// Options of [`solve_direct`].
@@ -85,6 +85,101 @@ pub enum StrategyError {
 /// against `problem`, and summarise both (`width` is the smoothing width,
 /// 0 for unsmoothed models).
 pub(crate) fn solve_stage(
+    problem: &Problem,
+    model: &dyn crate::Model,
+    so: &SolveOptions,
+    tol: &Tolerances,
+    width: f64,
+) -> Result<(Solution, Report, Stage), StrategyError> {
+    if so.algorithm != Algorithm::Auto {
+        return judged_solve(problem, model, so, tol, width);
+    }
+    // Interior point first; the SQP from the same start when its answer
+    // did not converge or fails the exact verification.
+    let first_opts = SolveOptions {
+        algorithm: Algorithm::InteriorPoint,
+        ..so.clone()
+    };
+    let first = judged_solve(problem, model, &first_opts, tol, width);
+    let good = |r: &(Solution, Report, Stage)| {
+        r.2.verified && matches!(r.0.status, Status::Optimal | Status::Acceptable)
+    };
+    if first.as_ref().is_ok_and(good) {
+        return first;
+    }
+    let converged = |s: &Solution| matches!(s.status, Status::Optimal | Status::Acceptable);
+    if first
+        .as_ref()
+        .is_ok_and(|r| converged(&r.0) && only_shallow_cuts(&r.1))
+    {
+        // A converged route that only cuts a forbidden set's corner between
+        // nodes: the strategy's margin repair fixes that in one re-solve.
+        return first;
+    }
+    let spent = first.as_ref().map_or(Duration::ZERO, |r| r.0.wall);
+    let Some(mut sqp_opts) = crate::fallback_options(so, spent) else {
+        return first;
+    };
+    if first.as_ref().is_ok_and(|r| converged(&r.0)) {
+        // Converged but not verified: the repairs may still fix the
+        // interior point's answer (a margin, a finer mesh), so the SQP's
+        // second opinion gets a few times the interior point's time, not
+        // the whole budget.
+        let cap = (spent * 4).max(Duration::from_secs(2));
+        sqp_opts.time_limit = Some(sqp_opts.time_limit.map_or(cap, |l| l.min(cap)));
+    }
+    if so.verbose {
+        eprintln!(
+            "interior point did not give a verified converged answer; SQP from the same start"
+        );
+    }
+    let second = judged_solve(problem, model, &sqp_opts, tol, width);
+    match (first, second) {
+        (Ok(a), Ok(b)) => {
+            // Verified beats unverified, then converged beats not; between
+            // equals, the smaller objective (exact when verified, the NLP's
+            // when both converged) or else the smaller primal residual.
+            let rank = |r: &(Solution, Report, Stage)| (r.2.verified, converged(&r.0));
+            let better_b = match rank(&b).cmp(&rank(&a)) {
+                std::cmp::Ordering::Greater => true,
+                std::cmp::Ordering::Less => false,
+                std::cmp::Ordering::Equal if b.2.verified => b.1.objective < a.1.objective,
+                std::cmp::Ordering::Equal if converged(&b.0) => b.0.objective < a.0.objective,
+                std::cmp::Ordering::Equal => b.0.residuals.primal < a.0.residuals.primal,
+            };
+            let wall = a.0.wall + b.0.wall;
+            let iterations = a.0.iterations + b.0.iterations;
+            let mut keep = if better_b { b } else { a };
+            keep.0.wall = wall;
+            keep.2.wall = wall;
+            keep.2.iterations = iterations;
+            Ok(keep)
+        }
+        (Err(_), b) => b,
+        (a, Err(_)) => a,
+    }
+}
+
+/// Whether every failed check of `report` is a forbidden set cut between
+/// nodes by at most 0.1 in its set function (what a margin repairs).
+fn only_shallow_cuts(report: &Report) -> bool {
+    let mut any = false;
+    for c in report.failures() {
+        let excess = if c.value > c.hi {
+            c.value - c.hi
+        } else {
+            c.lo - c.value
+        };
+        if !(c.name.starts_with("outside ") && excess <= 0.1) {
+            return false;
+        }
+        any = true;
+    }
+    any
+}
+
+/// [`solve_stage`] with one algorithm: solve, then verify.
+fn judged_solve(
     problem: &Problem,
     model: &dyn crate::Model,
     so: &SolveOptions,
