@@ -90,6 +90,11 @@ enum Command {
         /// Wall-clock limit in seconds.
         #[arg(long)]
         time_limit: Option<f64>,
+        /// After the first verified route, spend up to this many seconds
+        /// re-solving neighbouring visiting orders (2-opt and single-visit
+        /// moves, shortest first) and keep the best verified one.
+        #[arg(long, value_name = "SECONDS")]
+        improve: Option<f64>,
         /// Print the SQP iteration log.
         #[arg(long)]
         log: bool,
@@ -142,6 +147,7 @@ fn main() -> ExitCode {
             line_search,
             nlp,
             time_limit,
+            improve,
             log,
             quiet,
         } => solve::run(&solve::Args {
@@ -154,6 +160,7 @@ fn main() -> ExitCode {
             line_search,
             nlp,
             time_limit,
+            improve,
             log,
             quiet,
         }),

@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use clap::ValueEnum;
 use tgx_lang::driver;
 use tgx_runtime::output::{status_str, write_all, RunInfo};
+use tgx_runtime::strategy::moves::{improve_order, MoveLog};
 use tgx_runtime::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions, Outcome};
 use tgx_runtime::tgraph::{FunctionalKind, Hints, Problem};
@@ -106,9 +107,33 @@ pub struct Args<'a> {
     pub line_search: LineSearchArg,
     pub nlp: NlpArg,
     pub time_limit: Option<f64>,
+    /// Seconds for re-solving neighbouring visiting orders after the first
+    /// verified route (sequenced strategy).
+    pub improve: Option<f64>,
     /// Print the SQP iteration log.
     pub log: bool,
     pub quiet: bool,
+}
+
+/// One line per accepted order move, then a summary.
+fn report_moves(log: &MoveLog, secs: f64) {
+    for m in &log.improvements {
+        println!(
+            "order moves: objective {:.9} after {:.2} s",
+            m.objective, m.at_s
+        );
+    }
+    println!(
+        "order moves: {} neighbouring order(s) re-solved in a {secs} s budget, {} verified, {} improvement(s){}",
+        log.tried,
+        log.verified,
+        log.improvements.len(),
+        if log.exhausted {
+            "; no untried neighbour left"
+        } else {
+            ""
+        }
+    );
 }
 
 fn eprint(msg: impl std::fmt::Display) {
@@ -237,9 +262,21 @@ pub fn run(a: &Args) -> ExitCode {
             }
             o.solve.line_search = a.line_search.get();
             o.solve.algorithm = a.nlp.get();
-            solve_sequenced(&problem, &o)
-                .map(|r| (r.outcome, r.order))
-                .map_err(|e| e.to_string())
+            let first = solve_sequenced(&problem, &o).map_err(|e| e.to_string());
+            match (first, a.improve) {
+                (Ok(r), Some(secs)) if secs > 0.0 => {
+                    let budget = Duration::from_secs_f64(secs);
+                    improve_order(&problem, &o, r, budget)
+                        .map(|(r, log)| {
+                            if !a.quiet {
+                                report_moves(&log, secs);
+                            }
+                            (r.outcome, r.order)
+                        })
+                        .map_err(|e| e.to_string())
+                }
+                (r, _) => r.map(|r| (r.outcome, r.order)),
+            }
         }
         Strategy::Direct => {
             let mut o = DirectOptions::default();
@@ -325,7 +362,7 @@ pub fn run(a: &Args) -> ExitCode {
     let t0 = sol.phases.first().map_or(f64::NAN, |p| p.t0);
     if !a.quiet {
         println!(
-            "{}: {} ({} strategy), objective {:.9}, t0 = {t0}, tf = {tf:.9}, {} SQP iterations in {} stage(s), {:.2} s",
+            "{}: {} ({} strategy), objective {:.9}, t0 = {t0}, tf = {tf:.9}, {} NLP iterations in {} stage(s), {:.2} s",
             problem.name,
             if report.verified { "verified" } else { "NOT verified" },
             strategy_name(strategy),

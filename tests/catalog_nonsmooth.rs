@@ -44,6 +44,11 @@ struct Run {
 }
 
 fn solve(name: &str) -> Run {
+    solve_with(name, &[])
+}
+
+/// [`solve`] with extra `tgxc solve` arguments.
+fn solve_with(name: &str, extra: &[&str]) -> Run {
     let out = tmp(name);
     let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
         .arg("solve")
@@ -52,6 +57,7 @@ fn solve(name: &str) -> Run {
         .arg(root().join(format!("examples/data/{name}.json")))
         .arg("--out")
         .arg(&out)
+        .args(extra)
         .output()
         .expect("run tgxc");
     let text = std::fs::read_to_string(out.join("solution.json")).unwrap_or_default();
@@ -334,7 +340,10 @@ fn cetsp_is_solved_through_its_epigraph_form() {
 /// D-TSP: a closed walk crossing into and out of every disk once, `dist2`.
 #[test]
 fn dtsp_is_solved_through_its_epigraph_form() {
-    let r = solve("dtsp");
+    // The SQP: the interior point diverges on this epigraph form (its
+    // objective runs to -1e10 after iteration 100; `--nlp auto` falls
+    // back to the SQP, which is what this iteration bound measures).
+    let r = solve_with("dtsp", &["--nlp", "sqp"]);
     let v = verified(&r);
     let obj = objective(v);
     let d = data("dtsp");
@@ -359,7 +368,10 @@ fn dtsp_is_solved_through_its_epigraph_form() {
 /// I-TSP with box cities and the ℓ1 length `dist1`.
 #[test]
 fn itsp_is_solved_through_its_epigraph_form() {
-    let r = solve("itsp");
+    // The SQP: the interior point diverges on this epigraph form (its
+    // objective runs to -1e10 after iteration 100; `--nlp auto` falls
+    // back to the SQP, which is what this iteration bound measures).
+    let r = solve_with("itsp", &["--nlp", "sqp"]);
     let v = verified(&r);
     let obj = objective(v);
     let d = data("itsp");

@@ -21,7 +21,7 @@
 //! for the dwell.
 
 use crate::model::EvalError;
-use crate::tgraph::{FunctionalKind, Hints, LabelMap, Problem, SetRole};
+use crate::tgraph::{FunctionalKind, Geometry, Hints, LabelMap, Problem, SetRole};
 use crate::GuessFn;
 use std::sync::Arc;
 
@@ -446,6 +446,78 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
     seed_with_order(problem, hints, speed_fraction, None)
 }
 
+/// The plane picture of a problem the order search works on.
+struct Plane {
+    /// `(family, member)` of every city member with geometry.
+    cities: Vec<(usize, usize)>,
+    city_geo: Vec<Geometry>,
+    obstacles: Vec<Geometry>,
+    start: [f64; 2],
+    end: [f64; 2],
+    /// Surrogate points: start, the anchors, end.
+    points: Vec<[f64; 2]>,
+}
+
+impl Plane {
+    fn of(problem: &Problem, hints: &Hints) -> Option<Plane> {
+        let mut cities = Vec::new();
+        let mut city_geo = Vec::new();
+        let mut obstacles = Vec::new();
+        for (fi, fam) in problem.sets.iter().enumerate() {
+            for (mi, m) in fam.members.iter().enumerate() {
+                match (fam.role, &m.geometry) {
+                    (SetRole::City, Some(g)) => {
+                        cities.push((fi, mi));
+                        city_geo.push(g.clone());
+                    }
+                    (SetRole::Forbidden, Some(g)) => obstacles.push(g.clone()),
+                    _ => {}
+                }
+            }
+        }
+        let start = hints
+            .start
+            .or_else(|| city_geo.first().map(super::order::center))?;
+        let end = hints.end.unwrap_or(start);
+        let mut points = vec![start];
+        points.extend(anchors(&city_geo, &obstacles));
+        points.push(end);
+        Some(Plane {
+            cities,
+            city_geo,
+            obstacles,
+            start,
+            end,
+            points,
+        })
+    }
+}
+
+/// Close-enough length (optimal waypoints, obstacle detours estimated) of
+/// each order of `(family, member)` city members, in the guess's terms:
+/// the cost by which order moves are ranked before they are re-solved.
+pub fn order_lengths(
+    problem: &Problem,
+    hints: &Hints,
+    orders: &[Vec<(usize, usize)>],
+) -> Option<Vec<f64>> {
+    let pl = Plane::of(problem, hints)?;
+    let sur = Surrogate::new(pl.points, &pl.obstacles);
+    let inst = Instance::with_obstacles(pl.start, pl.end, pl.city_geo, pl.obstacles, Some(&sur));
+    Some(
+        orders
+            .iter()
+            .map(|o| {
+                let seq: Vec<usize> = o
+                    .iter()
+                    .filter_map(|c| pl.cities.iter().position(|x| x == c))
+                    .collect();
+                tour::optimize_waypoints(&inst, &seq).length
+            })
+            .collect(),
+    )
+}
+
 /// [`seed`] along a given order of `(family, member)` city members (members
 /// without geometry or not in the problem are skipped; waypoints are still
 /// optimised for it), or, when `order` is `None`, along the order (and for
@@ -457,30 +529,16 @@ pub fn seed_with_order(
     order: Option<&[(usize, usize)]>,
 ) -> Option<Seed> {
     let pos = hints.position?;
-    let mut cities = Vec::new();
-    let mut city_geo = Vec::new();
-    let mut obstacles = Vec::new();
-    for (fi, fam) in problem.sets.iter().enumerate() {
-        for (mi, m) in fam.members.iter().enumerate() {
-            match (fam.role, &m.geometry) {
-                (SetRole::City, Some(g)) => {
-                    cities.push((fi, mi));
-                    city_geo.push(g.clone());
-                }
-                (SetRole::Forbidden, Some(g)) => obstacles.push(g.clone()),
-                _ => {}
-            }
-        }
-    }
-    let start = hints
-        .start
-        .or_else(|| city_geo.first().map(super::order::center))?;
-    let end = hints.end.unwrap_or(start);
-    let mut pts = vec![start];
-    pts.extend(anchors(&city_geo, &obstacles));
-    pts.push(end);
+    let Plane {
+        cities,
+        city_geo,
+        obstacles,
+        start,
+        end,
+        points,
+    } = Plane::of(problem, hints)?;
     let n = cities.len();
-    let sur = Surrogate::new(pts, &obstacles);
+    let sur = Surrogate::new(points, &obstacles);
     let inst = Instance::with_obstacles(start, end, city_geo, obstacles, Some(&sur));
     let (score, required) = member_scores(problem, hints, &cities);
     let max_speed = hints.max_speed.unwrap_or(1.0);

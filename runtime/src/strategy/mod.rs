@@ -12,6 +12,7 @@
 
 pub mod direct;
 pub mod guess;
+pub mod moves;
 pub mod order;
 pub mod sequenced;
 pub mod tour;

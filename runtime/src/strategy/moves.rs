@@ -1,0 +1,180 @@
+//! Order moves re-solved (issue 5): after the sequenced strategy has a
+//! verified route, neighbouring visiting orders — every 2-opt reversal and
+//! every single-visit move (or-opt) of the order — are ranked by their
+//! close-enough length ([`guess::order_lengths`]) and re-solved, shortest
+//! first, each through [`solve_sequenced`] (its own seeded guess, repairs
+//! and exact verification). A verified route with a smaller exact objective
+//! replaces the incumbent and the neighbourhood is rebuilt around it. The
+//! loop stops when the budget is spent or when every neighbour has been
+//! tried (a local optimum for these moves).
+//!
+//! The geometric length is only the ranking: the dynamics decide (a turn
+//! the double integrator must brake for can make a longer order faster), so
+//! the candidates are judged by solving them.
+
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+use super::guess;
+use super::sequenced::{solve_sequenced, Sequenced, SequencedOptions};
+use super::StrategyError;
+use crate::tgraph::Problem;
+
+/// One accepted improvement: when it was found and its exact objective.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Improvement {
+    /// Seconds since [`improve_order`] started.
+    pub at_s: f64,
+    /// Exact objective (the problem's minimised form) of the new incumbent.
+    pub objective: f64,
+}
+
+/// What [`improve_order`] did.
+#[derive(Clone, Debug, Default)]
+pub struct MoveLog {
+    /// Neighbouring orders solved.
+    pub tried: usize,
+    /// Of those, how many verified.
+    pub verified: usize,
+    /// Accepted improvements, in order.
+    pub improvements: Vec<Improvement>,
+    /// Whether every neighbour of the final order was tried (else the
+    /// budget ran out first).
+    pub exhausted: bool,
+}
+
+/// Every 2-opt reversal `order[i..=j]` and every move of one visit to
+/// another position, without duplicates and without `order` itself.
+pub fn neighbours<T: Clone + Eq + std::hash::Hash>(order: &[T]) -> Vec<Vec<T>> {
+    let n = order.len();
+    let mut seen: HashSet<Vec<T>> = HashSet::new();
+    seen.insert(order.to_vec());
+    let mut out = Vec::new();
+    let mut push = |o: Vec<T>| {
+        if seen.insert(o.clone()) {
+            out.push(o);
+        }
+    };
+    for i in 0..n {
+        for j in i + 1..n {
+            let mut o = order.to_vec();
+            o[i..=j].reverse();
+            push(o);
+        }
+    }
+    for i in 0..n {
+        for j in 0..n {
+            if i == j {
+                continue;
+            }
+            let mut o = order.to_vec();
+            let c = o.remove(i);
+            o.insert(j, c);
+            push(o);
+        }
+    }
+    out
+}
+
+/// Improves a verified `first` answer of [`solve_sequenced`] by re-solving
+/// neighbouring orders within `budget`. Returns the best verified answer
+/// (`first` itself when nothing better verified, or when `first` is not
+/// verified: there is no incumbent to improve on) and the log.
+pub fn improve_order(
+    problem: &Problem,
+    opts: &SequencedOptions,
+    first: Sequenced,
+    budget: Duration,
+) -> Result<(Sequenced, MoveLog), StrategyError> {
+    let start = Instant::now();
+    let mut log = MoveLog::default();
+    if !first.outcome.report.verified || first.order.len() < 2 {
+        log.exhausted = true;
+        return Ok((first, log));
+    }
+    let hints = guess::infer_hints(problem)?;
+    let mut best = first;
+    let mut tried: HashSet<Vec<(usize, usize)>> = HashSet::new();
+    tried.insert(best.order.clone());
+    'outer: loop {
+        let mut cand: Vec<Vec<(usize, usize)>> = neighbours(&best.order)
+            .into_iter()
+            .filter(|o| !tried.contains(o))
+            .collect();
+        let Some(len) = guess::order_lengths(problem, &hints, &cand) else {
+            log.exhausted = true;
+            break;
+        };
+        let mut ranked: Vec<(f64, Vec<(usize, usize)>)> =
+            len.into_iter().zip(cand.drain(..)).collect();
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (_, order) in ranked {
+            let left = budget.saturating_sub(start.elapsed());
+            if left < Duration::from_millis(50) {
+                break 'outer;
+            }
+            tried.insert(order.clone());
+            let mut o = opts.clone();
+            o.order = Some(order);
+            o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
+            o.solve.verbose = false;
+            let Ok(r) = solve_sequenced(problem, &o) else {
+                log.tried += 1;
+                continue;
+            };
+            log.tried += 1;
+            if !r.outcome.report.verified {
+                continue;
+            }
+            log.verified += 1;
+            let (new, old) = (r.outcome.report.objective, best.outcome.report.objective);
+            if new < old - 1e-9 * old.abs().max(1.0) {
+                log.improvements.push(Improvement {
+                    at_s: start.elapsed().as_secs_f64(),
+                    objective: new,
+                });
+                if opts.solve.verbose {
+                    eprintln!(
+                        "order move {}: objective {:.9} -> {:.9} ({:.2} s)",
+                        log.tried,
+                        old,
+                        new,
+                        start.elapsed().as_secs_f64()
+                    );
+                }
+                best = r;
+                continue 'outer;
+            }
+        }
+        log.exhausted = true;
+        break;
+    }
+    Ok((best, log))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn neighbours_are_the_2opt_and_single_move_orders() {
+        let n = neighbours(&[1, 2, 3, 4]);
+        // 6 reversals; of the 12 single moves, the 6 between adjacent
+        // positions are the 3 adjacent swaps already listed as reversals,
+        // the other 6 are new: 12 orders.
+        assert!(n.contains(&vec![2, 1, 3, 4]));
+        assert!(n.contains(&vec![4, 3, 2, 1]));
+        assert!(n.contains(&vec![2, 3, 4, 1]));
+        assert!(n.contains(&vec![4, 1, 2, 3]));
+        assert!(!n.contains(&vec![1, 2, 3, 4]));
+        let unique: HashSet<_> = n.iter().cloned().collect();
+        assert_eq!(unique.len(), n.len());
+        // Every neighbour is a permutation of the order.
+        for o in &n {
+            let mut s = o.clone();
+            s.sort();
+            assert_eq!(s, vec![1, 2, 3, 4]);
+        }
+        assert_eq!(n.len(), 12);
+    }
+}
