@@ -391,6 +391,9 @@ pub struct Seed {
     /// Length of the guess's route (through the inset waypoints, around
     /// forbidden sets).
     pub length: f64,
+    /// Close-enough length of the order (through the waypoints on the
+    /// cities' boundaries; obstacle detours estimated).
+    pub tour_length: f64,
     /// Guessed final time (relative to `t0`).
     pub tf: f64,
     /// Per visited member, in order: guessed arrival and departure times
@@ -558,6 +561,12 @@ pub fn seed_with_order(
     } else {
         SearchOptions::default()
     };
+    // Big instances need longer searches (bubbles4, 184 disks: 912.9 after
+    // 1 s, 847.8 after 8 s, 815.6 after 20 s): 1 s plus 10 ms per city.
+    let opts = SearchOptions {
+        time_limit: opts.time_limit + std::time::Duration::from_millis(10 * n as u64),
+        ..opts
+    };
     let tr = match order {
         Some(o) => {
             let seq: Vec<usize> = o
@@ -634,51 +643,106 @@ pub fn seed_with_order(
             speed = (length / (0.98 * travel)).min(vm);
         }
     }
+    // Knots of the guess route with a flag: must the vehicle stop there?
+    // At every visit (the end of a leg) and at every corner sharper than
+    // 20°; the polyline between two stops is one run.
+    let mut pts: Vec<([f64; 2], bool)> = vec![(start, true)];
+    for leg in &legs {
+        for &p in leg.iter().skip(1) {
+            pts.push((p, false));
+        }
+        if let Some(l) = pts.last_mut() {
+            l.1 = true;
+        }
+    }
+    for k in 1..pts.len().saturating_sub(1) {
+        let (a, b, c) = (pts[k - 1].0, pts[k].0, pts[k + 1].0);
+        let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+        let (nu, nv) = (u[0].hypot(u[1]), v[0].hypot(v[1]));
+        if nu > 1e-12
+            && nv > 1e-12
+            && (u[0] * v[0] + u[1] * v[1]) / (nu * nv) < 20f64.to_radians().cos()
+        {
+            pts[k].1 = true;
+        }
+    }
+    let mut runs: Vec<f64> = Vec::new();
+    let mut run = 0.0;
+    for k in 1..pts.len() {
+        run += (pts[k].0[0] - pts[k - 1].0[0]).hypot(pts[k].0[1] - pts[k - 1].0[1]);
+        if pts[k].1 {
+            if run > 1e-12 {
+                runs.push(run);
+            }
+            run = 0.0;
+        }
+    }
     // A double integrator whose acceleration limit is short of the guess
-    // speed over a typical segment (braking takes longer than a leg, as in
-    // the kinematic TSP) cannot turn the polyline's corners at speed: the
-    // guess then stops at every knot, flying each segment with the
-    // time-optimal bang-coast-bang profile at the same fraction of both
-    // limits, so it is dynamically consistent (not a velocity that jumps
-    // at every corner).
+    // speed over a typical run (braking takes longer than a run, as in the
+    // kinematic TSP) cannot fly the route at constant speed: the guess then
+    // stops at every stop knot, flying each run with the time-optimal
+    // accelerate-coast-brake profile at the same fraction of both limits,
+    // so it is dynamically consistent (not a velocity that jumps at every
+    // visit).
     let profile = match (hints.velocity, hints.acceleration, hints.max_accel) {
         (Some(_), Some(_), Some(amax)) if op_budget.is_none() && amax > 0.0 => {
             let am = amax * speed_fraction;
-            let mut seg: Vec<f64> = legs
-                .iter()
-                .flat_map(|l| {
-                    l.windows(2)
-                        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-                })
-                .filter(|&d| d > 1e-12)
-                .collect();
-            seg.sort_by(f64::total_cmp);
-            let median = seg.get(seg.len() / 2).copied().unwrap_or(0.0);
+            runs.sort_by(f64::total_cmp);
+            let median = runs.get(runs.len() / 2).copied().unwrap_or(0.0);
             (median > 0.0 && speed * speed / am > median).then_some(Profile { vm: speed, am })
         }
         _ => None,
     };
-    // Timeline of (t, position) knots: each leg at `speed` (or along the
-    // profile), then a dwell at the inset waypoint for the required
-    // duration (none for a bare visit: the sequenced strategy makes those
-    // zero-length point visits).
+    // Timeline of (t, position) knots: each run at `speed` (or along the
+    // profile), a dwell at the inset waypoint for the required duration
+    // after each leg (none for a bare visit: the sequenced strategy makes
+    // those zero-length point visits). `segs[k]` describes knot segment k
+    // (knots k → k + 1) for the profile: its run's start time, length and
+    // duration, and the distance along the run at the segment's start.
     let mut knots: Vec<(f64, [f64; 2])> = vec![(0.0, start)];
+    let mut segs: Vec<Option<(f64, f64, f64, f64)>> = Vec::new();
     let mut t = 0.0;
     let mut times = Vec::with_capacity(tr.order.len());
-    for (k, leg) in legs.iter().enumerate() {
-        for &p in leg.iter().skip(1) {
-            let last = knots.last().map_or(start, |k| k.1);
-            let d = (p[0] - last[0]).hypot(p[1] - last[1]);
-            t += match profile {
-                Some(pr) => pr.duration(d),
-                None => d / speed.max(1e-9),
+    let mut k = 1;
+    let mut leg_end = 0;
+    for (li, leg) in legs.iter().enumerate() {
+        leg_end += leg.len().saturating_sub(1);
+        // Runs of this leg: knots k..=leg_end of `pts`.
+        while k <= leg_end {
+            let mut j = k;
+            while !pts[j].1 && j < leg_end {
+                j += 1;
+            }
+            let seg_len =
+                |i: usize| (pts[i].0[0] - pts[i - 1].0[0]).hypot(pts[i].0[1] - pts[i - 1].0[1]);
+            let len: f64 = (k..=j).map(seg_len).sum();
+            let t_run = t;
+            let dur = match profile {
+                Some(pr) => pr.duration(len),
+                None => len / speed.max(1e-9),
             };
-            knots.push((t, p));
+            let mut dist = 0.0;
+            for i in k..=j {
+                let d0 = dist;
+                dist += seg_len(i);
+                let ti = match profile {
+                    Some(pr) => t_run + pr.time_at(len, dist),
+                    None => t_run + dist / speed.max(1e-9),
+                };
+                segs.push(Some((t_run, len, dur, d0)));
+                knots.push((ti, pts[i].0));
+            }
+            t = t_run + dur;
+            if let Some(last) = knots.last_mut() {
+                last.0 = t;
+            }
+            k = j + 1;
         }
-        if let Some(&c) = tr.order.get(k) {
+        if let Some(&c) = tr.order.get(li) {
             let arrive = t;
-            let p = inset[k];
+            let p = inset[li];
             t += dwell_of(problem, hints, cities[c]);
+            segs.push(None);
             knots.push((t, p));
             times.push((arrive, t));
         }
@@ -708,6 +772,7 @@ pub fn seed_with_order(
         (s, th)
     });
     let knots = Arc::new(knots);
+    let segs = Arc::new(segs);
     let vel = hints.velocity;
     let acc = hints.acceleration;
     let rate = hints.position_rate;
@@ -734,15 +799,17 @@ pub fn seed_with_order(
         let s = ((tau - ta) / dt).clamp(0.0, 1.0);
         let mut x = mid.clone();
         let mut u = umid.clone();
-        let (p, w) = match (profile, acc) {
-            (Some(pr), Some(ac)) => {
-                let len = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
-                let dir = if len > 1e-12 {
-                    [(pb[0] - pa[0]) / len, (pb[1] - pa[1]) / len]
+        let run = segs.get(k - 1).copied().flatten();
+        let (p, w) = match (profile, acc, run) {
+            (Some(pr), Some(ac), Some((t_run, len, dur, d0))) => {
+                let sl = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
+                let dir = if sl > 1e-12 {
+                    [(pb[0] - pa[0]) / sl, (pb[1] - pa[1]) / sl]
                 } else {
                     [0.0, 0.0]
                 };
-                let (d, sp, ac_along) = pr.at(len, dt, (tau - ta).clamp(0.0, dt));
+                let (d, sp, ac_along) = pr.at(len, dur, (tau - t_run).clamp(0.0, dur));
+                let d = (d - d0).clamp(0.0, sl);
                 u[ac[0]] = ac_along * dir[0];
                 u[ac[1]] = ac_along * dir[1];
                 (
@@ -778,6 +845,7 @@ pub fn seed_with_order(
     });
     Some(Seed {
         order: tr.order.iter().map(|&s| cities[s]).collect(),
+        tour_length: tr.length,
         length,
         tf,
         stops: times,
@@ -802,6 +870,24 @@ impl Profile {
         } else {
             let t1 = (len / self.am).sqrt();
             (t1, self.am * t1)
+        }
+    }
+
+    /// Time at which the rest-to-rest traversal of `len` has covered `d`.
+    fn time_at(&self, len: f64, d: f64) -> f64 {
+        if len <= 0.0 {
+            return 0.0;
+        }
+        let d = d.clamp(0.0, len);
+        let (t1, vp) = self.ramp(len);
+        let d1 = 0.5 * self.am * t1 * t1;
+        let total = self.duration(len);
+        if d <= d1 {
+            (2.0 * d / self.am).sqrt()
+        } else if d <= len - d1 {
+            t1 + (d - d1) / vp
+        } else {
+            total - (2.0 * (len - d) / self.am).sqrt()
         }
     }
 

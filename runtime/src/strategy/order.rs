@@ -149,15 +149,88 @@ pub fn anchors(cities: &[Geometry], obstacles: &[Geometry]) -> Vec<[f64; 2]> {
 /// Whether the segment `a`–`b` misses every forbidden set (sampled every
 /// 0.01 length units, at least 8 samples).
 pub fn segment_free(obstacles: &[Geometry], a: [f64; 2], b: [f64; 2]) -> bool {
-    let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-    let n = (len / 0.01).ceil().clamp(8.0, 4000.0) as usize;
-    (0..=n).all(|k| {
-        let s = k as f64 / n as f64;
-        !blocked(
-            obstacles,
-            [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])],
-        )
-    })
+    !obstacles.iter().any(|g| segment_meets(g, a, b))
+}
+
+/// Whether the segment `a b` meets the closed set `phi(g, ·) <= 0`,
+/// exactly: the closest point of the segment to the ellipse's centre in
+/// the ellipse's unit-circle frame, or the half-plane clipping of the
+/// segment against a box or a convex polygon (Cyrus–Beck). (It sampled
+/// the segment every 0.01 before; that was 80% of the 80-city order
+/// search.)
+pub fn segment_meets(g: &Geometry, a: [f64; 2], b: [f64; 2]) -> bool {
+    // Keeps `s in [lo, hi]` with `f(s) = fa + s (fb - fa) <= 0`.
+    fn clip(lo: &mut f64, hi: &mut f64, fa: f64, fb: f64) {
+        let df = fb - fa;
+        if df.abs() < 1e-300 {
+            if fa > 0.0 {
+                *hi = f64::NEG_INFINITY;
+            }
+        } else {
+            let s = -fa / df;
+            if df > 0.0 {
+                *hi = hi.min(s);
+            } else {
+                *lo = lo.max(s);
+            }
+        }
+    }
+    match g {
+        Geometry::Ellipse {
+            center,
+            axes,
+            angle,
+        } => {
+            let (sn, cs) = angle.sin_cos();
+            let local = |p: [f64; 2]| {
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                [
+                    (cs * dx + sn * dy) / axes[0],
+                    (-sn * dx + cs * dy) / axes[1],
+                ]
+            };
+            let (qa, qb) = (local(a), local(b));
+            let d = [qb[0] - qa[0], qb[1] - qa[1]];
+            let dd = d[0] * d[0] + d[1] * d[1];
+            let s = if dd > 0.0 {
+                (-(qa[0] * d[0] + qa[1] * d[1]) / dd).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let q = [qa[0] + s * d[0], qa[1] + s * d[1]];
+            q[0] * q[0] + q[1] * q[1] <= 1.0
+        }
+        Geometry::Box { lo, hi } => {
+            let (mut s0, mut s1) = (0.0f64, 1.0f64);
+            for k in 0..2 {
+                clip(&mut s0, &mut s1, lo[k] - a[k], lo[k] - b[k]);
+                clip(&mut s0, &mut s1, a[k] - hi[k], b[k] - hi[k]);
+            }
+            s0 <= s1
+        }
+        Geometry::Polygon { vertices } => {
+            // phi is the largest of affine edge distances: clip by each.
+            let n = vertices.len();
+            if n < 3 {
+                return false;
+            }
+            let area: f64 = (0..n)
+                .map(|i| {
+                    let (p, q) = (vertices[i], vertices[(i + 1) % n]);
+                    p[0] * q[1] - q[0] * p[1]
+                })
+                .sum();
+            let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+            let (mut s0, mut s1) = (0.0f64, 1.0f64);
+            for i in 0..n {
+                let (p, q) = (vertices[i], vertices[(i + 1) % n]);
+                let (ex, ey) = (q[0] - p[0], q[1] - p[1]);
+                let dist = |x: [f64; 2]| -sign * (ex * (x[1] - p[1]) - ey * (x[0] - p[0]));
+                clip(&mut s0, &mut s1, dist(a), dist(b));
+            }
+            s0 <= s1
+        }
+    }
 }
 
 /// A uniform grid over a rectangle, blocked where a forbidden set is.
@@ -522,6 +595,61 @@ pub fn improve(cost: &[Vec<f64>], start: usize, order: &mut Vec<usize>, end: usi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The exact segment test agrees with dense sampling of `phi` on
+    /// segments that clearly miss or clearly cross an ellipse, a box and a
+    /// polygon (cases within 1e-3 of tangency are skipped: sampling cannot
+    /// decide those).
+    #[test]
+    fn segment_meets_agrees_with_dense_sampling() {
+        let shapes = [
+            Geometry::Ellipse {
+                center: [0.3, -0.2],
+                axes: [1.5, 0.4],
+                angle: 0.7,
+            },
+            Geometry::Box {
+                lo: [-1.0, -0.5],
+                hi: [0.5, 1.2],
+            },
+            Geometry::Polygon {
+                vertices: vec![[0.0, -1.0], [1.2, 0.1], [0.2, 1.1], [-0.9, 0.3]],
+            },
+        ];
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+        };
+        let (mut hits, mut misses) = (0, 0);
+        for g in &shapes {
+            for _ in 0..400 {
+                let (a, b) = ([rnd(), rnd()], [rnd(), rnd()]);
+                let min = (0..=20_000)
+                    .map(|k| {
+                        let s = k as f64 / 20_000.0;
+                        phi(g, [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])])
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                if min.abs() < 1e-3 {
+                    continue;
+                }
+                assert_eq!(
+                    segment_meets(g, a, b),
+                    min < 0.0,
+                    "{g:?} {a:?} {b:?} min phi {min}"
+                );
+                if min < 0.0 {
+                    hits += 1;
+                } else {
+                    misses += 1;
+                }
+            }
+        }
+        assert!(hits > 100 && misses > 100, "{hits} hits, {misses} misses");
+    }
 
     fn disk(c: [f64; 2], r: f64) -> Geometry {
         Geometry::Ellipse {

@@ -1001,6 +1001,16 @@ pub fn solve_sequenced(
             )
         })?;
     let order = seed.order.clone();
+    if opts.solve.verbose {
+        eprintln!(
+            "sequenced: {} visits, close-enough length {:.6}, guess route length {:.6} (through the inset waypoints), guess tf {:.6}, order found in {:.2} s",
+            order.len(),
+            seed.tour_length,
+            seed.length,
+            seed.tf,
+            start.elapsed().as_secs_f64()
+        );
+    }
     let t0 = problem.t0.0;
     // Phase times from the seed's stops.
     let mut times = Vec::with_capacity(2 * order.len() + 1);
@@ -1058,7 +1068,13 @@ pub fn solve_sequenced(
             mesh_refine = refine;
         }
         so.mesh = mesh.clone();
-        match prev.take() {
+        // The interior point does not warm-start well from a previous
+        // solution (its slacks sit on the bounds, the barrier throws the
+        // first step far off: fastCEMTSPFN 40 cities ran into restoration
+        // and its iteration limit), so it starts from the seeded guess on
+        // the kept mesh; the SQP keeps the exact warm start.
+        let warm = so.algorithm.first() != crate::Algorithm::InteriorPoint;
+        match prev.take().filter(|_| warm) {
             Some(p) => {
                 so.guess = Guess::Solution(Box::new(p));
                 so.times_guess = None;

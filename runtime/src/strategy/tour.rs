@@ -79,6 +79,77 @@ fn boundary_newton(mut lo: f64, mut hi: f64, fd: impl Fn(f64) -> (f64, f64, f64)
     x
 }
 
+/// `argmin_{|u| = 1} |u - a| + |u - b|` for `a`, `b` outside the unit
+/// disk with the segment between them missing it: safeguarded Newton steps
+/// in the boundary angle on the arc between the directions of `a` and `b`
+/// (trigonometry-free: rotations by normalisation), or `None` when those
+/// directions are (nearly) opposite.
+fn disk_boundary(a: P, b: P) -> Option<P> {
+    let unit = |p: P| -> Option<P> {
+        let l = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        (l > 1e-300).then(|| [p[0] / l, p[1] / l])
+    };
+    let cross = |p: P, q: P| p[0] * q[1] - p[1] * q[0];
+    let (ea, eb) = (unit(a)?, unit(b)?);
+    if ea[0] * eb[0] + ea[1] * eb[1] < -1.0 + 1e-6 {
+        return None;
+    }
+    // Counter-clockwise from lo to hi (an arc shorter than a half turn).
+    let (mut lo, mut hi) = if cross(ea, eb) >= 0.0 {
+        (ea, eb)
+    } else {
+        (eb, ea)
+    };
+    // Derivatives of f(θ) = Σ |u(θ) - q| along the counter-clockwise
+    // angle: u' = t = (-u₁, u₀), u'' = -u.
+    let fd = |u: P| -> (f64, f64) {
+        let t = [-u[1], u[0]];
+        let (mut d1, mut d2) = (0.0, 0.0);
+        for q in [a, b] {
+            let w = [u[0] - q[0], u[1] - q[1]];
+            let g = (w[0] * w[0] + w[1] * w[1]).sqrt().max(1e-300);
+            let g1 = (t[0] * w[0] + t[1] * w[1]) / g;
+            d1 += g1;
+            d2 += (1.0 - (u[0] * w[0] + u[1] * w[1])) / g - g1 * g1 / g;
+        }
+        (d1, d2)
+    };
+    if fd(lo).0 >= 0.0 {
+        return Some(lo);
+    }
+    if fd(hi).0 <= 0.0 {
+        return Some(hi);
+    }
+    let mid = |lo: P, hi: P| unit([lo[0] + hi[0], lo[1] + hi[1]]).unwrap_or(lo);
+    let mut u = mid(lo, hi);
+    for _ in 0..100 {
+        let (d1, d2) = fd(u);
+        if d1 > 0.0 {
+            hi = u;
+        } else {
+            lo = u;
+        }
+        if d1 == 0.0 || cross(lo, hi) < 1e-15 {
+            break;
+        }
+        let step = if d2 > 0.0 { -d1 / d2 } else { f64::NAN };
+        let t = [-u[1], u[0]];
+        let next = if step.is_finite() {
+            unit([u[0] + step * t[0], u[1] + step * t[1]])
+                .filter(|&v| cross(lo, v) > 0.0 && cross(v, hi) > 0.0)
+        } else {
+            None
+        };
+        let next = next.unwrap_or_else(|| mid(lo, hi));
+        let moved = (next[0] - u[0]).abs() + (next[1] - u[1]).abs();
+        u = next;
+        if moved < 1e-15 {
+            break;
+        }
+    }
+    Some(u)
+}
+
 /// Convex polygon vertices of a box or polygon, counter-clockwise.
 fn ccw_vertices(g: &Geometry) -> Vec<P> {
     let mut v = match g {
@@ -108,6 +179,7 @@ fn ccw_vertices(g: &Geometry) -> Vec<P> {
 /// ellipse (bracketed by the directions of `a` and `b`), or the reflection
 /// rule edge by edge for boxes and polygons.
 pub fn best_point(g: &Geometry, a: P, b: P) -> P {
+    dbg_count(0);
     match g {
         Geometry::Ellipse {
             center,
@@ -148,6 +220,11 @@ pub fn best_point(g: &Geometry, a: P, b: P) -> P {
                         let t = (-qb / qa).clamp(lo, hi);
                         return from_u([ua[0] + t * d[0], ua[1] + t * d[1]]);
                     }
+                }
+            }
+            if ax == ay {
+                if let Some(u) = disk_boundary(ua, ub) {
+                    return from_u(u);
                 }
             }
             let tha = ua[1].atan2(ua[0]);
@@ -664,6 +741,7 @@ impl<'a> State<'a> {
     /// `i-1, i, j, j+1` re-optimised (two sweeps), and those waypoints.
     #[allow(clippy::type_complexity)]
     fn two_opt_delta(&self, i: usize, j: usize) -> Option<(f64, Vec<(usize, P)>)> {
+        dbg_count(1);
         let n = self.seq.len() as isize;
         let (ii, jj) = (i as isize, j as isize);
         let map = |p: isize| -> isize {
@@ -966,9 +1044,26 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 
 /// The order search on the close-enough length, from `init` (e.g. the
 /// centre-based [`order::best_order`]; its indices are cities, `0..n`):
-/// 2-opt / or-opt with waypoint re-optimisation to a local optimum, then
-/// `opts.kicks` double-bridge kicks each followed by the local search,
-/// keeping improvements.
+/// 2-opt / or-opt with waypoint re-optimisation to a local optimum, then an
+/// iterated local search of `opts.kicks` rounds ([`KICKS_PER_ROUND`] cheap
+/// kicks per round and per [`CITIES_PER_KICK`] cities), keeping
+/// improvements.
+///
+/// * Moves are drawn from candidate lists (the [`NEIGHBOURS`] cities
+///   nearest by the gap between their circumscribed balls) and processed
+///   from a queue of cities whose surroundings changed (don't-look bits).
+/// * A 2-opt move is evaluated with the waypoints frozen; when the frozen
+///   change is not an improvement but re-optimising the four waypoints at
+///   the changed legs could make it one (a bound), it is evaluated with
+///   them re-optimised. An or-opt move (segments of 1–3 visits, either
+///   direction, into a gap next to a neighbour of one of its ends) gets a
+///   single moved visit's waypoint re-optimised for the new gap.
+/// * After a move only the waypoints near the change are re-optimised,
+///   spreading while they move; every accepted move shortens the exact
+///   length.
+/// * Kicks: a double bridge `A B C D → A C B D` with short segments `B`,
+///   `C` at a random place, followed by the local search from the cities
+///   at the new legs only; kept when the tour gets shorter, else undone.
 pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
     let t0 = Instant::now();
     let deadline = t0 + opts.time_limit;
@@ -982,28 +1077,512 @@ pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
     }
     let mut cur = State::new(inst, seq);
     cur.reopt_full();
-    cur.local_search(deadline);
-    ils(cur, opts, deadline).tour()
+    let mut f = Fast::new(cur);
+    f.push_all();
+    f.local_search(deadline);
+    let rounds = opts
+        .kicks
+        .saturating_mul(KICKS_PER_ROUND)
+        .saturating_mul((inst.len() / CITIES_PER_KICK).max(1));
+    f.ils(rounds, opts.seed, deadline);
+    let t1 = Instant::now();
+    let mut s = f.s;
+    s.reopt_full();
+    dbg_print(t0, t1);
+    s.tour()
 }
 
-fn ils<'a>(cur: State<'a>, opts: &SearchOptions, deadline: Instant) -> State<'a> {
-    let mut rng = Rng(opts.seed);
-    let mut cur = cur;
-    let mut cur_len = cur.length();
-    for _ in 0..opts.kicks {
-        if Instant::now() > deadline || cur.seq.len() < 3 {
-            break;
+/// Candidate-list length of [`search`].
+const NEIGHBOURS: usize = 10;
+
+/// Kicks of [`search`] per round (`SearchOptions::kicks`) and per
+/// [`CITIES_PER_KICK`] cities.
+const KICKS_PER_ROUND: usize = 1;
+
+/// See [`KICKS_PER_ROUND`].
+const CITIES_PER_KICK: usize = 10;
+
+/// Coordinate sweeps over the four waypoints of a 2-opt evaluation.
+const TWO_OPT_SWEEPS: usize = 2;
+
+/// Longest segment a kick of [`search`] moves.
+const KICK_SEGMENT: usize = 30;
+
+/// For each city the `k` other cities nearest by the gap between their
+/// circumscribed balls plus the obstacle excess (ties by centre distance).
+fn neighbours(inst: &Instance, k: usize) -> Vec<Vec<usize>> {
+    let n = inst.len();
+    let k = k.min(n.saturating_sub(1));
+    (0..n)
+        .map(|a| {
+            let mut v: Vec<(f64, f64, usize)> = (0..n)
+                .filter(|&b| b != a)
+                .map(|b| {
+                    let d = dist(inst.centers[a], inst.centers[b]);
+                    let gap =
+                        (d - inst.radius[a] - inst.radius[b]).max(0.0) + inst.excess(a + 1, b + 1);
+                    (gap, d, b)
+                })
+                .collect();
+            let cmp = |x: &(f64, f64, usize), y: &(f64, f64, usize)| {
+                x.0.total_cmp(&y.0)
+                    .then(x.1.total_cmp(&y.1))
+                    .then(x.2.cmp(&y.2))
+            };
+            if k > 0 && k < v.len() {
+                v.select_nth_unstable_by(k - 1, cmp);
+                v.truncate(k);
+            }
+            v.sort_by(cmp);
+            v.into_iter().map(|x| x.2).collect()
+        })
+        .collect()
+}
+
+/// The working state of [`search`]: the order, the waypoints, the position
+/// of every city, candidate lists and the queue of cities to look at.
+struct Fast<'a> {
+    s: State<'a>,
+    pos: Vec<usize>,
+    nbr: Vec<Vec<usize>>,
+    queue: std::collections::VecDeque<usize>,
+    inq: Vec<bool>,
+    /// Least improvement of an accepted move.
+    eps: f64,
+    /// Waypoint movement that spreads the re-optimisation.
+    tol: f64,
+    rq: std::collections::VecDeque<usize>,
+    rqueued: Vec<bool>,
+}
+
+impl<'a> Fast<'a> {
+    fn new(s: State<'a>) -> Fast<'a> {
+        let inst = s.inst;
+        let n = inst.len();
+        let mut pos = vec![0; n];
+        for (k, &c) in s.seq.iter().enumerate() {
+            pos[c] = k;
         }
-        let mut cand = cur.clone();
-        cand.kick(&mut rng);
-        cand.local_search(deadline);
-        let l = cand.length();
-        if l < cur_len - cur.eps() {
-            cur = cand;
-            cur_len = l;
+        let len = s.length();
+        let eps = 1e-10 * (1.0 + len.abs());
+        Fast {
+            pos,
+            nbr: neighbours(inst, NEIGHBOURS),
+            queue: std::collections::VecDeque::new(),
+            inq: vec![false; n],
+            eps,
+            tol: dbg_f("TOUR_TOL", 1e-6) * (1.0 + len.abs() / (n.max(1) as f64)),
+            rq: std::collections::VecDeque::new(),
+            rqueued: vec![false; n],
+            s,
         }
     }
-    cur
+
+    fn n(&self) -> usize {
+        self.s.seq.len()
+    }
+
+    fn push(&mut self, c: usize) {
+        if !self.inq[c] {
+            self.inq[c] = true;
+            self.queue.push_back(c);
+        }
+    }
+
+    fn push_all(&mut self) {
+        for k in 0..self.n() {
+            let c = self.s.seq[k];
+            self.push(c);
+        }
+    }
+
+    /// Pushes the city at position `p` (if a city).
+    fn push_at(&mut self, p: isize) {
+        if p >= 0 && (p as usize) < self.n() {
+            let c = self.s.seq[p as usize];
+            self.push(c);
+        }
+    }
+
+    fn refresh_pos(&mut self, lo: usize, hi: usize) {
+        for k in lo..=hi.min(self.n().saturating_sub(1)) {
+            self.pos[self.s.seq[k]] = k;
+        }
+    }
+
+    /// Coordinate updates spreading from the positions `start` while the
+    /// waypoints move by more than `tol`; the cities whose waypoints moved
+    /// are queued.
+    fn reopt(&mut self, start: &[isize]) {
+        let n = self.n();
+        for &p in start {
+            if p >= 0 && (p as usize) < n && !self.rqueued[p as usize] {
+                self.rqueued[p as usize] = true;
+                self.rq.push_back(p as usize);
+            }
+        }
+        let mut budget = dbg_f("TOUR_BUDGET", 50.0) as usize;
+        while let Some(p) = self.rq.pop_front() {
+            self.rqueued[p] = false;
+            if budget == 0 {
+                continue;
+            }
+            budget -= 1;
+            if self.s.solve_at(p) > self.tol {
+                let c = self.s.seq[p];
+                self.push(c);
+                for q in [p.wrapping_sub(1), p + 1] {
+                    if q < n && !self.rqueued[q] {
+                        self.rqueued[q] = true;
+                        self.rq.push_back(q);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Reverses positions `x + 1 ..= y` (new legs `x → y`, `x+1 → y+1`).
+    fn apply_two_opt(&mut self, x: isize, y: isize, over: &[(usize, P)]) {
+        let (i, j) = ((x + 1) as usize, y as usize);
+        self.s.seq[i..=j].reverse();
+        self.s.wp[i..=j].reverse();
+        self.refresh_pos(i, j);
+        for &(p, q) in over {
+            self.s.wp[p] = q;
+        }
+        for p in [x, x + 1, y, y + 1] {
+            self.push_at(p);
+        }
+        self.reopt(&[x, x + 1, y, y + 1]);
+    }
+
+    /// The 2-opt move reversing `x + 1 ..= y` if it shortens the tour.
+    fn try_two_opt(&mut self, x: isize, y: isize) -> bool {
+        let n = self.n() as isize;
+        if x < -1 || y >= n || y - x < 2 {
+            return false;
+        }
+        let s = &self.s;
+        let (ii, jj) = (x + 1, y);
+        let fixed = dist(s.pt(x), s.pt(y))
+            + s.inst.excess(s.node(x), s.node(y))
+            + dist(s.pt(ii), s.pt(y + 1))
+            + s.inst.excess(s.node(ii), s.node(y + 1))
+            - s.leg(ii)
+            - s.leg(y + 1);
+        if fixed < -self.eps {
+            self.apply_two_opt(x, y, &[]);
+            return true;
+        }
+        // What re-optimising the four waypoints may gain: each one's
+        // detour over its new neighbours (over the straight leg, or the
+        // route through the centre less the diameter), exact for one
+        // waypoint alone, doubled as a heuristic for joint moves.
+        let (i, j) = (ii as usize, jj as usize);
+        let slack = |a: P, p: isize, b: P| {
+            let w = s.pt(p);
+            let c = s.seq[p as usize];
+            let lb = dist(a, b).max(via(a, s.inst.centers[c], b) - 2.0 * s.inst.radius[c]);
+            via(a, w, b) - lb
+        };
+        let mut heur = slack(s.pt(x), jj, s.pt(jj - 1)) + slack(s.pt(ii + 1), ii, s.pt(y + 1));
+        if x >= 0 {
+            heur += slack(s.pt(x - 1), x, s.pt(jj));
+        }
+        if y + 1 < n {
+            heur += slack(s.pt(ii), y + 1, s.pt(y + 2));
+        }
+        if fixed - 2.0 * heur >= -self.eps {
+            return false;
+        }
+        let (d, over, k) = self.two_opt_eval(i, j);
+        if d < -self.eps {
+            self.apply_two_opt(x, y, &over[..k]);
+            return true;
+        }
+        false
+    }
+
+    /// Length change of reversing `i..=j` with the waypoints at positions
+    /// `i-1, i, j, j+1` re-optimised ([`TWO_OPT_SWEEPS`] sweeps), and those
+    /// waypoints.
+    fn two_opt_eval(&self, i: usize, j: usize) -> (f64, [(usize, P); 4], usize) {
+        dbg_count(1);
+        let s = &self.s;
+        let n = s.seq.len() as isize;
+        let (ii, jj) = (i as isize, j as isize);
+        let map = |p: isize| -> isize {
+            if p >= ii && p <= jj {
+                ii + jj - p
+            } else {
+                p
+            }
+        };
+        let mut over = [(usize::MAX, [0.0; 2]); 4];
+        let mut k = 0usize;
+        let npt = |over: &[(usize, P); 4], p: isize| -> P {
+            if p >= 0 && p < n {
+                if let Some(&(_, q)) = over.iter().find(|o| o.0 == p as usize) {
+                    return q;
+                }
+            }
+            s.pt(map(p))
+        };
+        let nnode = |p: isize| s.node(map(p));
+        let reo = [ii - 1, ii, jj, jj + 1];
+        for _ in 0..dbg_f("TOUR_SWEEPS", TWO_OPT_SWEEPS as f64) as usize {
+            for (r, &p) in reo.iter().enumerate() {
+                if p < 0 || p >= n || (r == 2 && jj == ii) {
+                    continue;
+                }
+                let (a, b) = (npt(&over, p - 1), npt(&over, p + 1));
+                let cur = npt(&over, p);
+                let c = nnode(p) - 1;
+                let q = s.inst.city_point(c, a, b);
+                if via(a, q, b) < via(a, cur, b) {
+                    match over[..k].iter_mut().find(|o| o.0 == p as usize) {
+                        Some(o) => o.1 = q,
+                        None => {
+                            over[k] = (p as usize, q);
+                            k += 1;
+                        }
+                    }
+                }
+            }
+        }
+        let mut legs = [ii - 1, ii, ii + 1, jj, jj + 1, jj + 2];
+        legs.sort_unstable();
+        let mut delta = 0.0;
+        let mut last = isize::MIN;
+        for &l in &legs {
+            if l < 0 || l > n || l == last {
+                continue;
+            }
+            last = l;
+            delta += dist(npt(&over, l - 1), npt(&over, l)) + s.inst.excess(nnode(l - 1), nnode(l))
+                - s.leg(l);
+        }
+        (delta, over, k)
+    }
+
+    /// The best or-opt move of the segment `i .. i + len` into a gap next
+    /// to a neighbour of one of its ends (or at the ends of the walk), if it
+    /// shortens the tour.
+    fn try_or_opt(&mut self, i: usize, len: usize) -> bool {
+        let n = self.n() as isize;
+        if i + len > self.n() || self.n() <= len {
+            return false;
+        }
+        let s = &self.s;
+        let eps = self.eps;
+        let (ii, ll) = (i as isize, len as isize);
+        let (pp, nn) = (ii - 1, ii + ll);
+        let gain = s.leg(ii) + s.leg(nn)
+            - dist(s.pt(pp), s.pt(nn))
+            - s.inst.excess(s.node(pp), s.node(nn));
+        if len == 1 && gain <= eps {
+            // Inserting one visit never shortens a leg.
+            return false;
+        }
+        let (s0, s1) = (ii, ii + ll - 1);
+        let (first, last) = (s.seq[i], s.seq[i + len - 1]);
+        let mut best: Option<(f64, isize, bool, P)> = None;
+        let ends: &[usize] = if len == 1 { &[first] } else { &[first, last] };
+        let mut gaps: Vec<isize> = vec![-1, n - 1];
+        for &e in ends {
+            for &d in &self.nbr[e] {
+                let q = self.pos[d] as isize;
+                gaps.push(q - 1);
+                gaps.push(q);
+            }
+        }
+        for g in gaps {
+            if g >= pp && g <= s1 {
+                continue;
+            }
+            let (u, v) = (g, g + 1);
+            let (wu, wv) = (s.pt(u), s.pt(v));
+            let (nu, nv) = (s.node(u), s.node(v));
+            let base = dist(wu, wv) + s.inst.excess(nu, nv);
+            if len == 1 {
+                let c = first;
+                let lb = via(wu, s.inst.centers[c], wv) - 2.0 * s.inst.radius[c];
+                let ex = s.inst.excess(nu, c + 1) + s.inst.excess(c + 1, nv);
+                if lb + ex - base >= gain - eps {
+                    continue;
+                }
+                if best.as_ref().is_some_and(|b| lb + ex - base - gain >= b.0) {
+                    continue;
+                }
+                let q = s.inst.city_point(c, wu, wv);
+                let d = via(wu, q, wv) + ex - base - gain;
+                if d < -eps && best.as_ref().is_none_or(|b| d < b.0) {
+                    best = Some((d, g, false, q));
+                }
+            } else {
+                for rev in [false, true] {
+                    let (a, b) = if rev { (s1, s0) } else { (s0, s1) };
+                    let d = dist(wu, s.pt(a))
+                        + s.inst.excess(nu, s.node(a))
+                        + dist(s.pt(b), wv)
+                        + s.inst.excess(s.node(b), nv)
+                        - base
+                        - gain;
+                    if d < -eps && best.as_ref().is_none_or(|b| d < b.0) {
+                        best = Some((d, g, rev, [0.0; 2]));
+                    }
+                }
+            }
+        }
+        let Some((_, g, rev, q)) = best else {
+            return false;
+        };
+        let pred = (i > 0).then(|| self.s.seq[i - 1]);
+        let succ = (i + len < self.n()).then(|| self.s.seq[i + len]);
+        let (lo, hi, at) = if g < ii {
+            // Elements g+1 .. i+len-1 rotate right by len.
+            let lo = (g + 1) as usize;
+            let hi = i + len - 1;
+            self.s.seq[lo..=hi].rotate_right(len);
+            self.s.wp[lo..=hi].rotate_right(len);
+            (lo, hi, lo)
+        } else {
+            let hi = g as usize;
+            self.s.seq[i..=hi].rotate_left(len);
+            self.s.wp[i..=hi].rotate_left(len);
+            (i, hi, hi + 1 - len)
+        };
+        if rev {
+            self.s.seq[at..at + len].reverse();
+            self.s.wp[at..at + len].reverse();
+        }
+        if len == 1 {
+            self.s.wp[at] = q;
+        }
+        self.refresh_pos(lo, hi);
+        let a = at as isize;
+        let mut around: Vec<isize> = (a - 1..=a + ll).collect();
+        for c in [pred, succ].into_iter().flatten() {
+            around.push(self.pos[c] as isize);
+        }
+        for &p in &around {
+            self.push_at(p);
+        }
+        self.reopt(&around);
+        true
+    }
+
+    /// Looks for an improving move around city `a`; applies the first.
+    fn improve_city(&mut self, a: usize) -> bool {
+        dbg_count(2);
+        let n = self.n();
+        if n < 2 {
+            return false;
+        }
+        let p = self.pos[a] as isize;
+        let ni = n as isize;
+        for k in 0..self.nbr[a].len() {
+            let b = self.nbr[a][k];
+            let q = self.pos[b] as isize;
+            let (lo, hi) = if p < q { (p, q) } else { (q, p) };
+            if hi - lo < 2 {
+                continue;
+            }
+            if self.try_two_opt(lo, hi) || self.try_two_opt(lo - 1, hi - 1) {
+                return true;
+            }
+        }
+        if self.try_two_opt(-1, p) || self.try_two_opt(p - 1, ni - 1) {
+            return true;
+        }
+        for len in 1..=3usize {
+            let ll = len as isize;
+            let starts: &[isize] = if len == 1 { &[p] } else { &[p, p + 1 - ll] };
+            for &st in starts {
+                if st >= 0 && st + ll <= ni && self.try_or_opt(st as usize, len) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Moves from the queued cities until none improves (or the deadline).
+    fn local_search(&mut self, deadline: Instant) {
+        let mut count = 0usize;
+        while let Some(a) = self.queue.pop_front() {
+            self.inq[a] = false;
+            count += 1;
+            if count % 32 == 0 && Instant::now() > deadline {
+                while let Some(c) = self.queue.pop_front() {
+                    self.inq[c] = false;
+                }
+                return;
+            }
+            self.improve_city(a);
+        }
+    }
+
+    /// A double bridge `A B C D → A C B D` with short `B`, `C` at a random
+    /// place (a segment reversal for short tours); the cities at the new
+    /// legs are queued.
+    fn kick(&mut self, rng: &mut Rng) {
+        dbg_count(3);
+        let n = self.n();
+        if n < 3 {
+            return;
+        }
+        if n < 8 {
+            let i = rng.below(n - 1);
+            let j = i + 1 + rng.below(n - 1 - i);
+            self.apply_two_opt(i as isize - 1, j as isize, &[]);
+            return;
+        }
+        let lmax = (n / 3).clamp(1, KICK_SEGMENT);
+        let l1 = 1 + rng.below(lmax);
+        let l2 = 1 + rng.below(lmax);
+        let c0 = rng.below(n - l1 - l2 + 1);
+        let c2 = c0 + l1 + l2;
+        self.s.seq[c0..c2].rotate_left(l1);
+        self.s.wp[c0..c2].rotate_left(l1);
+        self.refresh_pos(c0, c2 - 1);
+        let (a, m, b) = (c0 as isize, (c0 + l2) as isize, c2 as isize);
+        let around = [a - 1, a, m - 1, m, b - 1, b];
+        for &p in &around {
+            self.push_at(p);
+        }
+        self.reopt(&around);
+    }
+
+    /// `rounds` kicks, each followed by the local search from the queued
+    /// cities; improvements kept, the rest undone.
+    fn ils(&mut self, rounds: usize, seed: u64, deadline: Instant) {
+        if self.n() < 3 {
+            return;
+        }
+        let mut rng = Rng(seed);
+        let mut cur_len = self.s.length();
+        let mut seq = self.s.seq.clone();
+        let mut wp = self.s.wp.clone();
+        for _ in 0..rounds {
+            if Instant::now() > deadline {
+                break;
+            }
+            self.kick(&mut rng);
+            self.local_search(deadline);
+            let l = self.s.length();
+            if l < cur_len - self.eps {
+                cur_len = l;
+                seq.copy_from_slice(&self.s.seq);
+                wp.copy_from_slice(&self.s.wp);
+            } else {
+                self.s.seq.copy_from_slice(&seq);
+                self.s.wp.copy_from_slice(&wp);
+                let n = self.n();
+                self.refresh_pos(0, n - 1);
+            }
+        }
+    }
 }
 
 /// An orienteering tour: a subset of the cities and an order, maximising
@@ -1707,4 +2286,34 @@ mod tests {
         assert!(t.length < tour_length(&inst, &[0, 1, 2, 3], &centres) - 1.0);
         assert!(t.length > 10.0);
     }
+}
+
+// DEBUG counters (temporary)
+static DBG: [std::sync::atomic::AtomicUsize; 4] =
+    [const { std::sync::atomic::AtomicUsize::new(0) }; 4];
+fn dbg_count(k: usize) {
+    DBG[k].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+}
+fn dbg_print(t0: Instant, t1: Instant) {
+    if std::env::var_os("TOUR_DEBUG").is_some() {
+        let v: Vec<usize> = DBG
+            .iter()
+            .map(|x| x.swap(0, std::sync::atomic::Ordering::Relaxed))
+            .collect();
+        eprintln!(
+            "best_point {} two_opt_delta {} improve_city {} kicks {} ils {:.3}s final {:.3}s",
+            v[0],
+            v[1],
+            v[2],
+            v[3],
+            (t1 - t0).as_secs_f64(),
+            t1.elapsed().as_secs_f64()
+        );
+    }
+}
+fn dbg_f(k: &str, d: f64) -> f64 {
+    std::env::var(k)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(d)
 }
