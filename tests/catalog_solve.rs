@@ -167,6 +167,75 @@ fn chao_64_budget_15_reaches_the_best_known_score() {
     assert!(tf <= 15.0 + 1e-6, "budget used {tf} > 15");
 }
 
+/// Issue 6 CI subset: a 32-point kinematic TSP instance (Tsiligirides 1,
+/// ‖v‖ ≤ 3, ‖a‖ ≤ 1.5) verified. Checked here as well: the speed and
+/// acceleration limits on the samples, and tf against the lower bound of
+/// its own order (straight legs between the points' disks at top speed);
+/// 27.589 is today's value.
+#[test]
+fn ktsp_tsiligirides_1_025_verifies() {
+    let v = benchmark("examples/ktsp.tgx", "ktsp", "ktsp/Tsiligirides1_025.txt");
+    let tf = objective(&v);
+    let tr = &v["trajectory"];
+    let col = |k: &str, n: &str| -> Vec<f64> {
+        tr[k][n]
+            .as_array()
+            .unwrap_or_else(|| panic!("{k}.{n}"))
+            .iter()
+            .map(|x| x.as_f64().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let (vx, vy) = (col("states", "v[1]"), col("states", "v[2]"));
+    let (ax, ay) = (col("controls", "a[1]"), col("controls", "a[2]"));
+    let vmax = vx
+        .iter()
+        .zip(&vy)
+        .map(|(a, b)| a.hypot(*b))
+        .fold(0.0, f64::max);
+    let amax = ax
+        .iter()
+        .zip(&ay)
+        .map(|(a, b)| a.hypot(*b))
+        .fold(0.0, f64::max);
+    assert!(vmax <= 3.0 + 1e-5, "speed {vmax}");
+    assert!(amax <= 1.5 + 1e-5, "acceleration {amax}");
+    // Points of the instance in visiting order (1-based indices).
+    let data: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(std::env::temp_dir().join(format!(
+            "tgxc-catalog-{}-ktsp_Tsiligirides1_025.txt/data.json",
+            std::process::id()
+        )))
+        .expect("data"),
+    )
+    .expect("json");
+    let pts: Vec<[f64; 2]> = data["points"]
+        .as_array()
+        .expect("points")
+        .iter()
+        .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect();
+    let r = data["r"].as_f64().unwrap_or(0.01);
+    let order: Vec<usize> = v["order"]
+        .as_array()
+        .expect("order")
+        .iter()
+        .map(|i| i.as_u64().unwrap() as usize - 1)
+        .collect();
+    assert_eq!(order.len(), pts.len());
+    let legs: f64 = (0..order.len())
+        .map(|k| {
+            let (a, b) = (pts[order[k]], pts[order[(k + 1) % order.len()]]);
+            ((a[0] - b[0]).hypot(a[1] - b[1]) - 2.0 * r).max(0.0)
+        })
+        .sum();
+    assert!(
+        tf >= legs / 3.0 - 1e-6,
+        "tf {tf} below its order's bound {}",
+        legs / 3.0
+    );
+    assert!(tf <= 27.8, "tf = {tf}");
+}
+
 /// Fast TSP with dwell times in square (polygon) cities, ‖w‖∞ ≤ 1. Exact
 /// lower bound over all orders: dwells are disjoint in time and between two
 /// of them the vehicle crosses at least the l∞ gap of the two boxes, so tf
