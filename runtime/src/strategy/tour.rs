@@ -1389,6 +1389,9 @@ impl<'a> Fast<'a> {
         let mut best: Option<(f64, isize, bool, P)> = None;
         let ends: &[usize] = if len == 1 { &[first] } else { &[first, last] };
         let mut gaps: Vec<isize> = vec![-1, n - 1];
+        if len == 1 && dbg_f("TOUR_FULL", 0.0) > 0.0 {
+            gaps = (-1..n).collect();
+        }
         for &e in ends {
             for &d in &self.nbr[e] {
                 let q = self.pos[d] as isize;
