@@ -28,11 +28,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def run(tgxc, name, strategy, limit, work):
-    out = os.path.join(work, f"{name}-{strategy}")
+def run(tgxc, name, strategy, limit, work, extra=()):
+    out = os.path.join(work, f"{name}-{strategy}{'-'.join(('',) + tuple(extra))}")
     cmd = [tgxc, "solve", os.path.join(ROOT, "examples", f"{name}.tgx"),
            "--data", os.path.join(ROOT, "examples", "data", f"{name}.json"),
-           "--out", out, "--strategy", strategy, "--time-limit", str(limit), "-q"]
+           "--out", out, "--strategy", strategy, "--time-limit", str(limit), "-q", *extra]
     t0 = time.monotonic()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=limit + max(15, limit / 4))
@@ -71,6 +71,7 @@ def main():
     ap.add_argument("--time-limit", type=float, default=60)
     ap.add_argument("--only", default="")
     ap.add_argument("--write", default="")
+    ap.add_argument("--polish", action="store_true", help="also run sequenced followed by the direct polish")
     a = ap.parse_args()
     names = sorted(os.path.basename(p)[:-4] for p in glob.glob(os.path.join(ROOT, "examples", "*.tgx")))
     names = [n for n in names if os.path.exists(os.path.join(ROOT, "examples", "data", f"{n}.json"))]
@@ -83,23 +84,30 @@ def main():
     for n in names:
         d = run(a.tgxc, n, "direct", a.time_limit, work)
         s = run(a.tgxc, n, "sequenced", a.time_limit, work)
-        rows.append((n, d, s))
-        print(n, "direct:", cell(d), "sequenced:", cell(s), flush=True)
+        p = run(a.tgxc, n, "sequenced", a.time_limit, work, ("--polish",)) if a.polish else None
+        rows.append((n, d, s, p))
+        print(n, "direct:", cell(d), "sequenced:", cell(s), *(("polish:", cell(p)) if p else ()), flush=True)
     end = datetime.datetime.now(datetime.timezone.utc)
-    hdr = ("| example | direct status | verified | objective | it | wall s "
-           "| sequenced status | verified | objective | it | wall s |\n"
-           "|---|---|---|---|---|---|---|---|---|---|---|\n")
-    body = "".join("| " + " | ".join([n] + cell(d) + cell(s)) + " |\n" for n, d, s in rows)
-    nd = sum(1 for _, d, _ in rows if d.get("verified"))
-    ns = sum(1 for _, _, s in rows if s.get("verified"))
+    grp = "| {0} status | verified | objective | it | wall s "
+    hdr = ("| example " + grp.format("direct") + grp.format("sequenced")
+           + (grp.format("sequenced + polish") if a.polish else "") + "|\n"
+           + "|---" * (1 + 5 * (3 if a.polish else 2)) + "|\n")
+    body = "".join("| " + " | ".join([n] + cell(d) + cell(s) + (cell(p) if p else [])) + " |\n"
+                   for n, d, s, p in rows)
+    nd = sum(1 for _, d, _, _ in rows if d.get("verified"))
+    ns = sum(1 for _, _, s, _ in rows if s.get("verified"))
+    npol = sum(1 for *_, p in rows if p and p.get("verified"))
     load = os.getloadavg()
     text = (f"# Direct vs sequenced on the catalog examples\n\n"
             f"Command: `python3 bench/compare_strategies.py --time-limit {a.time_limit:g}"
-            f"{' --only ' + a.only if a.only else ''}`  \n"
+            f"{' --only ' + a.only if a.only else ''}{' --polish' if a.polish else ''}`  \n"
             f"Run {start:%Y-%m-%d %H:%M} – {end:%H:%M} UTC on {platform.processor() or platform.machine()}, "
             f"{os.cpu_count()} cores; load average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} "
             f"(shared machine: walls are noisy).\n\n"
-            f"Verified: direct {nd} / {len(rows)}, sequenced {ns} / {len(rows)}.\n\n" + hdr + body)
+            f"Verified: direct {nd} / {len(rows)}, sequenced {ns} / {len(rows)}"
+            + (f", sequenced + polish {npol} / {len(rows)} (the polish is kept only when it verifies "
+               f"with a smaller objective; `tgxc solve` prints whether it was)" if a.polish else "")
+            + ".\n\n" + hdr + body)
     print(text)
     if a.write:
         with open(a.write, "w") as f:

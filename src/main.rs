@@ -95,6 +95,12 @@ enum Command {
         /// moves, shortest first) and keep the best verified one.
         #[arg(long, value_name = "SECONDS")]
         improve: Option<f64>,
+        /// After the sequenced strategy, polish its verified route with the
+        /// direct strategy (one phase, smoothed functionals at the last
+        /// width), which may split a dwell across passes; kept when it
+        /// verifies better.
+        #[arg(long)]
+        polish: bool,
         /// Print the SQP iteration log.
         #[arg(long)]
         log: bool,
@@ -148,6 +154,7 @@ fn main() -> ExitCode {
             nlp,
             time_limit,
             improve,
+            polish,
             log,
             quiet,
         } => solve::run(&solve::Args {
@@ -161,6 +168,7 @@ fn main() -> ExitCode {
             nlp,
             time_limit,
             improve,
+            polish,
             log,
             quiet,
         }),

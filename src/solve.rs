@@ -15,7 +15,7 @@ use tgx_lang::driver;
 use tgx_runtime::output::{status_str, write_all, RunInfo};
 use tgx_runtime::strategy::moves::{improve_order, MoveLog};
 use tgx_runtime::strategy::sequenced::{solve_sequenced, SequencedOptions};
-use tgx_runtime::strategy::{solve_direct_seeded, DirectOptions, Outcome};
+use tgx_runtime::strategy::{polish_direct, solve_direct_seeded, DirectOptions, Outcome};
 use tgx_runtime::tgraph::{FunctionalKind, Hints, Problem};
 use tgx_runtime::verify::{verify, SolutionTrajectory, Tolerances};
 use tgx_runtime::{Algorithm, LineSearch, Scheme, Solution, Status};
@@ -110,9 +110,63 @@ pub struct Args<'a> {
     /// Seconds for re-solving neighbouring visiting orders after the first
     /// verified route (sequenced strategy).
     pub improve: Option<f64>,
+    /// Polish a verified sequenced answer with the direct strategy.
+    pub polish: bool,
     /// Print the SQP iteration log.
     pub log: bool,
     pub quiet: bool,
+}
+
+/// The direct polish of a verified sequenced answer (`--polish`): kept
+/// when it verifies with a smaller exact objective.
+fn polish(problem: &Problem, seq: Outcome, a: &Args, time_limit: Option<Duration>) -> Outcome {
+    let mut o = DirectOptions::default();
+    o.solve.verbose = a.log;
+    o.solve.scheme = Scheme::Trapezoidal;
+    o.solve.line_search = a.line_search.get();
+    o.solve.algorithm = a.nlp.get();
+    o.solve.time_limit = time_limit;
+    let t = Instant::now();
+    let r = polish_direct(problem, &seq.solution, &o);
+    let secs = t.elapsed().as_secs_f64();
+    match r {
+        Ok(p) => {
+            let better = p.report.verified
+                && p.report.objective
+                    < seq.report.objective - 1e-9 * seq.report.objective.abs().max(1.0);
+            if !a.quiet {
+                println!(
+                    "direct polish: objective {:.9} ({}) vs sequenced {:.9}, {:.2} s: {}",
+                    p.report.objective,
+                    if p.report.verified {
+                        "verified"
+                    } else {
+                        "NOT verified"
+                    },
+                    seq.report.objective,
+                    secs,
+                    if better {
+                        "kept"
+                    } else {
+                        "sequenced answer kept"
+                    }
+                );
+            }
+            if better {
+                let mut stages = seq.stages;
+                stages.extend(p.stages);
+                Outcome { stages, ..p }
+            } else {
+                seq
+            }
+        }
+        Err(e) => {
+            if !a.quiet {
+                println!("direct polish: {e}; sequenced answer kept");
+            }
+            seq
+        }
+    }
 }
 
 /// One line per accepted order move, then a summary.
@@ -277,6 +331,13 @@ pub fn run(a: &Args) -> ExitCode {
                 }
                 (r, _) => r.map(|r| (r.outcome, r.order)),
             }
+            .map(|(out, order)| {
+                if a.polish && out.report.verified {
+                    (polish(&problem, out, a, time_limit), order)
+                } else {
+                    (out, order)
+                }
+            })
         }
         Strategy::Direct => {
             let mut o = DirectOptions::default();

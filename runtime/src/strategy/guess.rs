@@ -722,7 +722,7 @@ pub fn seed_with_order(
                 None => len / speed.max(1e-9),
             };
             let mut dist = 0.0;
-            for i in k..=j {
+            for (i, &(p, _)) in pts.iter().enumerate().take(j + 1).skip(k) {
                 let d0 = dist;
                 dist += seg_len(i);
                 let ti = match profile {
@@ -730,7 +730,7 @@ pub fn seed_with_order(
                     None => t_run + dist / speed.max(1e-9),
                 };
                 segs.push(Some((t_run, len, dur, d0)));
-                knots.push((ti, pts[i].0));
+                knots.push((ti, p));
             }
             t = t_run + dur;
             if let Some(last) = knots.last_mut() {

@@ -326,6 +326,47 @@ pub fn solve_direct_seeded(
     Ok((solve_direct(problem, &opts)?, order))
 }
 
+/// Direct polish of a (sequenced) answer: the single-phase smoothed model
+/// of the direct strategy started from `from`'s trajectory (all its phases
+/// read as one time line), at the last smoothing width of `opts` only (the
+/// start is already feasible for the exact functionals), on a uniform mesh
+/// with as many intervals as `from` had nodes. Unlike the phased problem it
+/// does not fix which visit happens in which phase, so it may split a
+/// dwell across passes or shorten a visit the exact `T` does not need.
+/// Returns the direct outcome; the caller keeps whichever answer is better.
+pub fn polish_direct(
+    problem: &Problem,
+    from: &Solution,
+    opts: &DirectOptions,
+) -> Result<Outcome, StrategyError> {
+    let phases = from.phases.clone();
+    let (Some(first), Some(last)) = (phases.first(), phases.last()) else {
+        return Err(Unsupported("the direct polish needs a solution with phases".into()).into());
+    };
+    let (t0, tf) = (first.t0, last.tf);
+    let nodes: usize = phases.iter().map(|p| p.t.len()).sum();
+    let (nx, nu) = (problem.nx(), problem.nu());
+    let g: crate::GuessFn = std::sync::Arc::new(move |_, t: f64| {
+        let k = phases
+            .iter()
+            .position(|p| t <= p.tf)
+            .unwrap_or(phases.len() - 1);
+        let (mut x, mut u) = phases[k].interpolate(t);
+        x.resize(nx, 0.0);
+        u.resize(nu, 0.0);
+        (x, u)
+    });
+    let mut o = opts.clone();
+    o.solve.guess = Guess::Function(g);
+    o.solve.times_guess = Some(vec![(t0, tf)]);
+    o.solve.statics_guess = Some(from.statics.clone());
+    o.solve.mesh = vec![crate::Mesh::uniform(nodes.clamp(20, 4000))];
+    if let Some(&w) = opts.widths.last() {
+        o.widths = vec![w];
+    }
+    solve_direct(problem, &o)
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

@@ -888,8 +888,9 @@ impl Model for SequencedModel<'_> {
 /// Options of [`solve_sequenced`].
 #[derive(Clone, Debug)]
 pub struct SequencedOptions {
-    /// Options of every solve (scheme, tolerances, log). `mesh`, `guess`
-    /// and `times_guess` are built by the strategy.
+    /// Options of every solve (scheme, tolerances, log; default
+    /// piecewise-constant controls and [`Algorithm::Auto`](crate::Algorithm::Auto)).
+    /// `mesh`, `guess` and `times_guess` are built by the strategy.
     pub solve: SolveOptions,
     pub verify: Tolerances,
     /// Mesh step: about one collocation interval per `step` time units.
@@ -913,6 +914,7 @@ impl Default for SequencedOptions {
         SequencedOptions {
             solve: SolveOptions {
                 scheme: Scheme::PiecewiseConstant,
+                algorithm: crate::Algorithm::Auto,
                 ..SolveOptions::default()
             },
             verify: Tolerances::default(),
