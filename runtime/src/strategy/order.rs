@@ -48,13 +48,7 @@ pub fn phi(g: &Geometry, p: [f64; 2]) -> f64 {
             if n < 3 {
                 return f64::INFINITY;
             }
-            let area: f64 = (0..n)
-                .map(|i| {
-                    let (a, b) = (vertices[i], vertices[(i + 1) % n]);
-                    a[0] * b[1] - b[0] * a[1]
-                })
-                .sum();
-            let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+            let sign = orientation(vertices);
             (0..n)
                 .map(|i| {
                     let (a, b) = (vertices[i], vertices[(i + 1) % n]);
@@ -64,6 +58,23 @@ pub fn phi(g: &Geometry, p: [f64; 2]) -> f64 {
                 })
                 .fold(f64::NEG_INFINITY, f64::max)
         }
+    }
+}
+
+/// `1` for a counter-clockwise polygon, `-1` for a clockwise one (the sign
+/// of its shoelace area).
+fn orientation(vertices: &[[f64; 2]]) -> f64 {
+    let n = vertices.len();
+    let area: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    if area >= 0.0 {
+        1.0
+    } else {
+        -1.0
     }
 }
 
@@ -214,13 +225,7 @@ pub fn segment_meets(g: &Geometry, a: [f64; 2], b: [f64; 2]) -> bool {
             if n < 3 {
                 return false;
             }
-            let area: f64 = (0..n)
-                .map(|i| {
-                    let (p, q) = (vertices[i], vertices[(i + 1) % n]);
-                    p[0] * q[1] - q[0] * p[1]
-                })
-                .sum();
-            let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+            let sign = orientation(vertices);
             let (mut s0, mut s1) = (0.0f64, 1.0f64);
             for i in 0..n {
                 let (p, q) = (vertices[i], vertices[(i + 1) % n]);
