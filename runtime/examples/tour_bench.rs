@@ -131,6 +131,25 @@ fn main() {
             let t = Instant::now();
             let tr = tour::search(&inst, &init, &opts);
             let secs = t.elapsed().as_secs_f64();
+            // A valid tour: every city once, every waypoint in its disk,
+            // the reported length the polyline's.
+            let mut seen = tr.order.clone();
+            seen.sort_unstable();
+            let ok_order = seen == (0..inst.len()).collect::<Vec<_>>();
+            let ok_points = tr
+                .order
+                .iter()
+                .zip(&tr.waypoints)
+                .all(|(&c, &w)| tgx_runtime::strategy::order::phi(&inst.cities[c], w) <= 1e-9);
+            let mut pts = vec![inst.start];
+            pts.extend(tr.waypoints.iter().copied());
+            pts.push(inst.end);
+            let ok_len = (tour::polyline_length(&pts) - tr.length).abs() <= 1e-9 * tr.length;
+            if !(ok_order && ok_points && ok_len) {
+                eprintln!(
+                    "{name}: INVALID tour (order {ok_order}, points {ok_points}, length {ok_len})"
+                );
+            }
             println!(
                 "{name}\t{}\t{b:.3}\t{cap}\t{:.3}\t{:+.2}\t{secs:.2}\t{t_init:.2}",
                 inst.len(),

@@ -91,8 +91,9 @@ fn small_2d_instances_are_close_to_best_known() {
     gaps.sort_by(f64::total_cmp);
     let median = 0.5 * (gaps[1] + gaps[2]);
     println!("gaps % {gaps:?}, median {median:.3}");
-    // FIXME: concentricCircles2 needs ~500 kicks to get within 1% (4.5% with 10).
-    assert!(median <= 1.0 && gaps[3] <= 5.0, "{gaps:?}");
+    // concentricCircles2 was 4.5% off with 10 kicks before the candidate
+    // list search (session 5); now about 1%.
+    assert!(median <= 1.0 && gaps[3] <= 3.0, "{gaps:?}");
 }
 
 #[test]

@@ -567,27 +567,36 @@ pub fn improve(cost: &[Vec<f64>], start: usize, order: &mut Vec<usize>, end: usi
         for len in 1..=3.min(n - 1) {
             let mut i = 0;
             while i + len <= order.len() {
-                let before = path_cost(cost, start, order, end);
+                // The change of the path cost by removing the segment and
+                // reinserting it (either direction) between `p` and `q` of
+                // the rest, in O(1) per position (the segment's inner legs
+                // keep their cost: the surrogate is symmetric).
                 let seg: Vec<usize> = order[i..i + len].to_vec();
+                let (s0, s1) = (seg[0], seg[len - 1]);
+                let (prev, next) = (node(order, i as isize - 1), node(order, (i + len) as isize));
+                let removal = cost[prev][next] - cost[prev][s0] - cost[s1][next];
                 let mut rest: Vec<usize> = order[..i].to_vec();
                 rest.extend_from_slice(&order[i + len..]);
-                let mut best: Option<(f64, Vec<usize>)> = None;
+                let mut best: Option<(f64, usize, bool)> = None;
                 for pos in 0..=rest.len() {
+                    let p = if pos == 0 { start } else { rest[pos - 1] };
+                    let q = if pos == rest.len() { end } else { rest[pos] };
                     for rev in [false, true] {
-                        let mut cand = rest[..pos].to_vec();
-                        if rev {
-                            cand.extend(seg.iter().rev());
-                        } else {
-                            cand.extend_from_slice(&seg);
-                        }
-                        cand.extend_from_slice(&rest[pos..]);
-                        let c = path_cost(cost, start, &cand, end);
-                        if c < before - 1e-10 && best.as_ref().is_none_or(|b| c < b.0) {
-                            best = Some((c, cand));
+                        let (a, b) = if rev { (s1, s0) } else { (s0, s1) };
+                        let d = removal + cost[p][a] + cost[b][q] - cost[p][q];
+                        if d < -1e-10 && best.is_none_or(|b| d < b.0) {
+                            best = Some((d, pos, rev));
                         }
                     }
                 }
-                if let Some((_, cand)) = best {
+                if let Some((_, pos, rev)) = best {
+                    let mut cand = rest[..pos].to_vec();
+                    if rev {
+                        cand.extend(seg.iter().rev());
+                    } else {
+                        cand.extend_from_slice(&seg);
+                    }
+                    cand.extend_from_slice(&rest[pos..]);
                     *order = cand;
                     improved = true;
                 }

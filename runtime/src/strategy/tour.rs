@@ -14,9 +14,10 @@
 //!   straight length plus the detour excess of the obstacle-aware surrogate
 //!   between the anchors of `u` and `v` ([`order::Surrogate`]); the final
 //!   route goes around obstacles on grid paths pulled taut ([`polyline`]).
-//! * Orders: 2-opt and or-opt moves evaluated with the affected waypoints
-//!   re-optimised, then an iterated local search (double-bridge kicks,
-//!   deterministic) under an iteration and time cap ([`search`]).
+//! * Orders: 2-opt and or-opt moves from candidate lists (don't-look
+//!   bits), evaluated with the waypoints frozen or the affected ones
+//!   re-optimised, then an iterated local search (local double-bridge
+//!   kicks, deterministic) under an iteration and time cap ([`search`]).
 //! * Orienteering ([`orienteering`]): greedy insertion by score per added
 //!   length under the length budget, then local search on the subset
 //!   (remove / insert / swap, 2-opt, or-opt) with deterministic kicks.
@@ -179,7 +180,6 @@ fn ccw_vertices(g: &Geometry) -> Vec<P> {
 /// ellipse (bracketed by the directions of `a` and `b`), or the reflection
 /// rule edge by edge for boxes and polygons.
 pub fn best_point(g: &Geometry, a: P, b: P) -> P {
-    dbg_count(0);
     match g {
         Geometry::Ellipse {
             center,
@@ -741,7 +741,6 @@ impl<'a> State<'a> {
     /// `i-1, i, j, j+1` re-optimised (two sweeps), and those waypoints.
     #[allow(clippy::type_complexity)]
     fn two_opt_delta(&self, i: usize, j: usize) -> Option<(f64, Vec<(usize, P)>)> {
-        dbg_count(1);
         let n = self.seq.len() as isize;
         let (ii, jj) = (i as isize, j as isize);
         let map = |p: isize| -> isize {
@@ -1045,13 +1044,15 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 /// The order search on the close-enough length, from `init` (e.g. the
 /// centre-based [`order::best_order`]; its indices are cities, `0..n`):
 /// 2-opt / or-opt with waypoint re-optimisation to a local optimum, then an
-/// iterated local search of `opts.kicks` rounds ([`KICKS_PER_ROUND`] cheap
-/// kicks per round and per [`CITIES_PER_KICK`] cities), keeping
+/// iterated local search of `opts.kicks` rounds (`KICKS_PER_ROUND` cheap
+/// kicks per round and per `CITIES_PER_KICK` cities), keeping
 /// improvements.
 ///
-/// * Moves are drawn from candidate lists (the [`NEIGHBOURS`] cities
-///   nearest by the gap between their circumscribed balls) and processed
-///   from a queue of cities whose surroundings changed (don't-look bits).
+/// * Moves are drawn from candidate lists (the `NEIGHBOURS` cities
+///   nearest by the gap between their circumscribed balls, merged with the
+///   `NEIGHBOURS` nearest by current waypoint, rebuilt every
+///   `REBUILD_EVERY` kicks) and processed from a queue of cities whose
+///   surroundings changed (don't-look bits).
 /// * A 2-opt move is evaluated with the waypoints frozen; when the frozen
 ///   change is not an improvement but re-optimising the four waypoints at
 ///   the changed legs could make it one (a bound), it is evaluated with
@@ -1059,8 +1060,9 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 ///   direction, into a gap next to a neighbour of one of its ends) gets a
 ///   single moved visit's waypoint re-optimised for the new gap.
 /// * After a move only the waypoints near the change are re-optimised,
-///   spreading while they move; every accepted move shortens the exact
-///   length.
+///   spreading while they move (at most `REOPT_BUDGET` updates); every
+///   accepted move shortens the exact length. The final tour gets the full
+///   cyclic coordinate descent.
 /// * Kicks: a double bridge `A B C D → A C B D` with short segments `B`,
 ///   `C` at a random place, followed by the local search from the cities
 ///   at the new legs only; kept when the tour gets shorter, else undone.
@@ -1085,10 +1087,8 @@ pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
         .saturating_mul(KICKS_PER_ROUND)
         .saturating_mul((inst.len() / CITIES_PER_KICK).max(1));
     f.ils(rounds, opts.seed, deadline);
-    let t1 = Instant::now();
     let mut s = f.s;
     s.reopt_full();
-    dbg_print(t0, t1);
     s.tour()
 }
 
@@ -1104,6 +1104,14 @@ const CITIES_PER_KICK: usize = 10;
 
 /// Coordinate sweeps over the four waypoints of a 2-opt evaluation.
 const TWO_OPT_SWEEPS: usize = 2;
+
+/// Coordinate updates of one local waypoint re-optimisation in
+/// [`search`] (the rest is left to the next moves and the final sweeps).
+const REOPT_BUDGET: usize = 50;
+
+/// Kicks of [`search`] between rebuilds of the waypoint-based candidate
+/// lists.
+const REBUILD_EVERY: usize = 500;
 
 /// Longest segment a kick of [`search`] moves.
 const KICK_SEGMENT: usize = 30;
@@ -1144,6 +1152,9 @@ fn neighbours(inst: &Instance, k: usize) -> Vec<Vec<usize>> {
 struct Fast<'a> {
     s: State<'a>,
     pos: Vec<usize>,
+    /// The centre-based candidate lists ([`neighbours`]).
+    base: Vec<Vec<usize>>,
+    /// The candidate lists in use.
     nbr: Vec<Vec<usize>>,
     queue: std::collections::VecDeque<usize>,
     inq: Vec<bool>,
@@ -1165,21 +1176,54 @@ impl<'a> Fast<'a> {
         }
         let len = s.length();
         let eps = 1e-10 * (1.0 + len.abs());
-        Fast {
+        let mut f = Fast {
             pos,
-            nbr: neighbours(inst, NEIGHBOURS),
+            base: neighbours(inst, NEIGHBOURS),
+            nbr: Vec::new(),
             queue: std::collections::VecDeque::new(),
             inq: vec![false; n],
             eps,
-            tol: dbg_f("TOUR_TOL", 1e-6) * (1.0 + len.abs() / (n.max(1) as f64)),
+            tol: 1e-6 * (1.0 + len.abs() / (n.max(1) as f64)),
             rq: std::collections::VecDeque::new(),
             rqueued: vec![false; n],
             s,
-        }
+        };
+        f.nbr = f.base.clone();
+        f
     }
 
     fn n(&self) -> usize {
         self.s.seq.len()
+    }
+
+    /// Candidate lists: the centre-based ones ([`neighbours`]) merged with
+    /// the [`NEIGHBOURS`] cities whose current waypoints are nearest.
+    fn rebuild_neighbours(&mut self) {
+        let n = self.n();
+        let k = NEIGHBOURS.min(n.saturating_sub(1));
+        if k == 0 {
+            return;
+        }
+        for (a, base) in self.base.iter().enumerate() {
+            let wa = self.s.wp[self.pos[a]];
+            let mut v: Vec<(f64, usize)> = (0..n)
+                .filter(|&b| b != a)
+                .map(|b| (dist(wa, self.s.wp[self.pos[b]]), b))
+                .collect();
+            let cmp = |x: &(f64, usize), y: &(f64, usize)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
+            if k < v.len() {
+                v.select_nth_unstable_by(k - 1, cmp);
+                v.truncate(k);
+            }
+            v.sort_by(cmp);
+            let mut list = base.clone();
+            for (_, b) in v {
+                if !list.contains(&b) {
+                    list.push(b);
+                }
+            }
+            self.nbr[a] = list;
+        }
     }
 
     fn push(&mut self, c: usize) {
@@ -1221,7 +1265,7 @@ impl<'a> Fast<'a> {
                 self.rq.push_back(p as usize);
             }
         }
-        let mut budget = dbg_f("TOUR_BUDGET", 50.0) as usize;
+        let mut budget = REOPT_BUDGET;
         while let Some(p) = self.rq.pop_front() {
             self.rqueued[p] = false;
             if budget == 0 {
@@ -1307,7 +1351,6 @@ impl<'a> Fast<'a> {
     /// `i-1, i, j, j+1` re-optimised ([`TWO_OPT_SWEEPS`] sweeps), and those
     /// waypoints.
     fn two_opt_eval(&self, i: usize, j: usize) -> (f64, [(usize, P); 4], usize) {
-        dbg_count(1);
         let s = &self.s;
         let n = s.seq.len() as isize;
         let (ii, jj) = (i as isize, j as isize);
@@ -1330,7 +1373,7 @@ impl<'a> Fast<'a> {
         };
         let nnode = |p: isize| s.node(map(p));
         let reo = [ii - 1, ii, jj, jj + 1];
-        for _ in 0..dbg_f("TOUR_SWEEPS", TWO_OPT_SWEEPS as f64) as usize {
+        for _ in 0..TWO_OPT_SWEEPS {
             for (r, &p) in reo.iter().enumerate() {
                 if p < 0 || p >= n || (r == 2 && jj == ii) {
                     continue;
@@ -1389,9 +1432,6 @@ impl<'a> Fast<'a> {
         let mut best: Option<(f64, isize, bool, P)> = None;
         let ends: &[usize] = if len == 1 { &[first] } else { &[first, last] };
         let mut gaps: Vec<isize> = vec![-1, n - 1];
-        if len == 1 && dbg_f("TOUR_FULL", 0.0) > 0.0 {
-            gaps = (-1..n).collect();
-        }
         for &e in ends {
             for &d in &self.nbr[e] {
                 let q = self.pos[d] as isize;
@@ -1477,7 +1517,6 @@ impl<'a> Fast<'a> {
 
     /// Looks for an improving move around city `a`; applies the first.
     fn improve_city(&mut self, a: usize) -> bool {
-        dbg_count(2);
         let n = self.n();
         if n < 2 {
             return false;
@@ -1516,7 +1555,7 @@ impl<'a> Fast<'a> {
         while let Some(a) = self.queue.pop_front() {
             self.inq[a] = false;
             count += 1;
-            if count % 32 == 0 && Instant::now() > deadline {
+            if count.is_multiple_of(32) && Instant::now() > deadline {
                 while let Some(c) = self.queue.pop_front() {
                     self.inq[c] = false;
                 }
@@ -1530,7 +1569,6 @@ impl<'a> Fast<'a> {
     /// place (a segment reversal for short tours); the cities at the new
     /// legs are queued.
     fn kick(&mut self, rng: &mut Rng) {
-        dbg_count(3);
         let n = self.n();
         if n < 3 {
             return;
@@ -1564,12 +1602,17 @@ impl<'a> Fast<'a> {
             return;
         }
         let mut rng = Rng(seed);
+        let every = REBUILD_EVERY;
+        self.rebuild_neighbours();
         let mut cur_len = self.s.length();
         let mut seq = self.s.seq.clone();
         let mut wp = self.s.wp.clone();
-        for _ in 0..rounds {
+        for it in 0..rounds {
             if Instant::now() > deadline {
                 break;
+            }
+            if it % every == every - 1 {
+                self.rebuild_neighbours();
             }
             self.kick(&mut rng);
             self.local_search(deadline);
@@ -2256,6 +2299,43 @@ mod tests {
     }
 
     #[test]
+    fn disk_boundary_matches_a_dense_sample_of_the_circle() {
+        let mut rng = Rng(17);
+        let mut u = || (rng.next() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut checked = 0;
+        for _ in 0..300 {
+            let a = [8.0 * u() - 4.0, 8.0 * u() - 4.0];
+            let b = [8.0 * u() - 4.0, 8.0 * u() - 4.0];
+            let Some(p) = disk_boundary(a, b) else {
+                continue;
+            };
+            // Only the case it is called for: the segment misses the disk.
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let q = d[0] * d[0] + d[1] * d[1];
+            let t = (-(a[0] * d[0] + a[1] * d[1]) / q).clamp(0.0, 1.0);
+            if lerp(a, b, t)[0].hypot(lerp(a, b, t)[1]) <= 1.0 {
+                continue;
+            }
+            checked += 1;
+            assert!(
+                (p[0].hypot(p[1]) - 1.0).abs() < 1e-12,
+                "{p:?} off the circle"
+            );
+            let f = via(a, p, b);
+            let m = 20000;
+            let sampled = (0..m)
+                .map(|k| {
+                    let th = std::f64::consts::TAU * k as f64 / m as f64;
+                    via(a, [th.cos(), th.sin()], b)
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(f <= sampled + 1e-12, "{a:?} {b:?}: {f} > sampled {sampled}");
+            assert!(f >= sampled - 1e-6, "{a:?} {b:?}: {f} << sampled {sampled}");
+        }
+        assert!(checked > 100, "{checked}");
+    }
+
+    #[test]
     fn waypoints_of_a_fixed_order_are_coordinatewise_optimal() {
         // Three unit disks on a line and one off it; the straight walk
         // through the line touches each disk.
@@ -2289,34 +2369,4 @@ mod tests {
         assert!(t.length < tour_length(&inst, &[0, 1, 2, 3], &centres) - 1.0);
         assert!(t.length > 10.0);
     }
-}
-
-// DEBUG counters (temporary)
-static DBG: [std::sync::atomic::AtomicUsize; 4] =
-    [const { std::sync::atomic::AtomicUsize::new(0) }; 4];
-fn dbg_count(k: usize) {
-    DBG[k].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-}
-fn dbg_print(t0: Instant, t1: Instant) {
-    if std::env::var_os("TOUR_DEBUG").is_some() {
-        let v: Vec<usize> = DBG
-            .iter()
-            .map(|x| x.swap(0, std::sync::atomic::Ordering::Relaxed))
-            .collect();
-        eprintln!(
-            "best_point {} two_opt_delta {} improve_city {} kicks {} ils {:.3}s final {:.3}s",
-            v[0],
-            v[1],
-            v[2],
-            v[3],
-            (t1 - t0).as_secs_f64(),
-            t1.elapsed().as_secs_f64()
-        );
-    }
-}
-fn dbg_f(k: &str, d: f64) -> f64 {
-    std::env::var(k)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(d)
 }
