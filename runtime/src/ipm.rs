@@ -1476,7 +1476,19 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             resid(&nlp.c, &it.s, &st, &mut r);
             let th = norm1(&r);
             let ph = nlp.f + barrier(&it.x, &it.s, &st, mu);
-            if th <= 0.9 * resto_theta0 && filter.acceptable(th, ph) {
+            // Back to the main algorithm when the filter takes the point,
+            // or when the point is feasible to the acceptable tolerance:
+            // the filter's entries from before restoration can dominate
+            // every nearly feasible point once the restoration has raised
+            // the objective (CETSP team3_300: 300 restoration iterations at
+            // θ∞ ≈ 1e-7 that the filter never let back); then the filter is
+            // forgotten.
+            let feasible = resto_its >= 3
+                && norm_inf(&r) <= opts.acceptable_tol.min(1e-2 * resto_theta0.max(opts.tol));
+            if th <= 0.9 * resto_theta0 && (filter.acceptable(th, ph) || feasible) {
+                if !filter.acceptable(th, ph) {
+                    filter.pairs.clear();
+                }
                 resto = false;
                 it.y = ls_mult(&nlp, &it, &mut kkt, &mut rhs, &mut sol, &mut nfact)
                     .unwrap_or_else(|| vec![0.0; m]);

@@ -124,9 +124,10 @@ pub(crate) fn solve_stage(
     if first.as_ref().is_ok_and(|r| converged(&r.0)) {
         // Converged but not verified: the repairs may still fix the
         // interior point's answer (a margin, a finer mesh), so the SQP's
-        // second opinion gets a few times the interior point's time, not
-        // the whole budget.
-        let cap = (spent * 4).max(Duration::from_secs(2));
+        // second opinion gets the interior point's time (at least 2 s),
+        // not the whole budget (4× cost CETSP team3_300 27 s for an SQP
+        // that got nowhere).
+        let cap = spent.max(Duration::from_secs(2));
         sqp_opts.time_limit = Some(sqp_opts.time_limit.map_or(cap, |l| l.min(cap)));
     }
     if so.verbose {
