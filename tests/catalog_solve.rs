@@ -303,3 +303,40 @@ fn battery_verifies() {
     let e = v["trajectory"]["states"]["E"].as_array().unwrap();
     assert!(e.iter().all(|x| x.as_f64().unwrap() >= -1e-9));
 }
+
+/// Order moves (`--improve`): within a 2 s budget on fast_tsp_dwell
+/// (0.1 s per solve) neighbouring orders are re-solved, the answer stays
+/// verified, and it is never worse than the first route (20.631).
+#[test]
+fn order_moves_keep_a_verified_route_no_worse_than_the_first() {
+    let out = tmp("improve");
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(root().join("examples/fast_tsp_dwell.tgx"))
+        .arg("--data")
+        .arg(root().join("examples/data/fast_tsp_dwell.json"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--improve", "2"])
+        .output()
+        .expect("run tgxc");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("neighbouring order(s) re-solved"))
+        .unwrap_or_else(|| panic!("no order-move summary in {stdout}"));
+    let tried: usize = line
+        .split_whitespace()
+        .nth(2)
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!(tried >= 1, "{line}");
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("solution.json")).expect("solution.json"),
+    )
+    .expect("json");
+    assert_eq!(v["verified"], true);
+    let tf = objective(&v);
+    assert!((19.61..=20.6309).contains(&tf), "tf = {tf}");
+}

@@ -250,3 +250,53 @@ fn ipm_time_limit_is_honest() {
     assert_eq!(sol.iterations, 0);
     assert!(sol.residuals.primal > 0.0 || sol.residuals.dual > 0.0);
 }
+
+/// `Algorithm::Auto` returns the interior point's answer when it converges
+/// (the same iterate: same iterations and objective).
+#[test]
+fn auto_keeps_the_interior_points_converged_answer() {
+    let c = case("double_integrator");
+    let n = c.reference.mesh;
+    let ipm = run(&c, Scheme::Trapezoidal, n);
+    let mut opts = c.options(Scheme::Trapezoidal, n);
+    opts.algorithm = Algorithm::Auto;
+    let auto = run_opts(&c, &opts, n);
+    assert_eq!(auto.status, ipm.status);
+    assert_eq!(auto.iterations, ipm.iterations);
+    assert_eq!(auto.objective, ipm.objective);
+}
+
+/// With an iteration limit the interior point cannot meet on Goddard
+/// (it needs about 60 there, the SQP about 20), `Algorithm::Auto` falls
+/// back to the SQP and reaches the optimum.
+#[test]
+fn auto_falls_back_to_the_sqp_when_the_interior_point_stops() {
+    let c = case("goddard");
+    let n = c.reference.mesh;
+    let mut opts = ipm_options(&c, Scheme::Trapezoidal, n);
+    opts.max_iter = 35;
+    let ipm = run_opts(&c, &opts, n);
+    assert_eq!(ipm.status, Status::IterationLimit);
+    opts.algorithm = Algorithm::Auto;
+    let auto = run_opts(&c, &opts, n);
+    check(&c, &auto, n, c.reference.trapezoidal, 1e-5);
+    assert!(
+        auto.wall >= ipm.wall.mul_f64(0.5),
+        "the wall time counts both solves"
+    );
+}
+
+/// The infeasible problem stays infeasible under `Algorithm::Auto`: both
+/// solvers fail and the status says so.
+#[test]
+fn auto_reports_the_infeasible_problem_honestly() {
+    let c = case("infeasible");
+    let mut opts = c.options(Scheme::Trapezoidal, 50);
+    opts.algorithm = Algorithm::Auto;
+    let sol = run_opts(&c, &opts, 50);
+    assert!(
+        !matches!(sol.status, Status::Optimal | Status::Acceptable),
+        "status {:?}",
+        sol.status
+    );
+}

@@ -443,6 +443,25 @@ fn member_scores(
     (score, required)
 }
 
+/// The city members a route may skip: a reward in the objective (a score
+/// on a `W`) and no positive lower bound on any functional of theirs
+/// (orienteering). Empty when there is no travel budget.
+pub fn optional_members(problem: &Problem, hints: &Hints) -> Vec<(usize, usize)> {
+    let Some(pl) = Plane::of(problem, hints) else {
+        return Vec::new();
+    };
+    if hints.time_budget.is_none() {
+        return Vec::new();
+    }
+    let (score, required) = member_scores(problem, hints, &pl.cities);
+    pl.cities
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| !required[k] && score[k] > 0.0)
+        .map(|(_, &c)| c)
+        .collect()
+}
+
 /// Builds an order and a guess for the problem, or `None` when the hints
 /// do not say where the vehicle's position is.
 pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<Seed> {
@@ -1008,6 +1027,48 @@ mod tests {
             names: (0..5).map(|k| format!("row{k}")).collect(),
         };
         p
+    }
+
+    /// The rest-to-rest profile covers its segment, starts and ends at
+    /// rest, keeps both limits, and `time_at` inverts the distance; a
+    /// slower traversal (stretched) still covers the segment.
+    #[test]
+    fn rest_to_rest_profile_is_consistent() {
+        let pr = Profile { vm: 2.1, am: 1.05 };
+        for len in [0.3, 4.2, 25.0] {
+            let dt = pr.duration(len);
+            // Short segments never reach vm: triangle profile 2 sqrt(L/a).
+            if len * pr.am < pr.vm * pr.vm {
+                assert!((dt - 2.0 * (len / pr.am).sqrt()).abs() < 1e-12);
+            } else {
+                assert!((dt - (len / pr.vm + pr.vm / pr.am)).abs() < 1e-12);
+            }
+            for stretch in [1.0, 1.7] {
+                let t_all = dt * stretch;
+                let (d0, v0, _) = pr.at(len, t_all, 0.0);
+                let (d1, v1, _) = pr.at(len, t_all, t_all);
+                assert!(d0.abs() < 1e-12 && v0.abs() < 1e-12);
+                assert!(
+                    (d1 - len).abs() < 1e-9 && v1.abs() < 1e-9,
+                    "{len} {stretch}: {d1} {v1}"
+                );
+                let mut last = 0.0;
+                for k in 0..=200 {
+                    let t = t_all * k as f64 / 200.0;
+                    let (d, v, a) = pr.at(len, t_all, t);
+                    assert!(d >= last - 1e-12 && v <= pr.vm + 1e-12 && a.abs() <= pr.am + 1e-12);
+                    last = d;
+                }
+            }
+            for f in [0.0, 0.1, 0.5, 0.93, 1.0] {
+                let d = f * len;
+                let t = pr.time_at(len, d);
+                assert!(
+                    (pr.at(len, dt, t).0 - d).abs() < 1e-9 * len.max(1.0),
+                    "{len} {f}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Order moves re-solved (issue 5): after the sequenced strategy has a
 //! verified route, neighbouring visiting orders — every 2-opt reversal and
-//! every single-visit move (or-opt) of the order — are ranked by their
+//! every single-visit move (or-opt) of the order, and for orienteering
+//! every removal of an optional visit and insertion of an unvisited
+//! optional member — are ranked by their
 //! close-enough length ([`guess::order_lengths`]) and re-solved, shortest
 //! first, each through [`solve_sequenced`] (its own seeded guess, repairs
 //! and exact verification). A verified route with a smaller exact objective
@@ -76,6 +78,31 @@ pub fn neighbours<T: Clone + Eq + std::hash::Hash>(order: &[T]) -> Vec<Vec<T>> {
     out
 }
 
+/// Orienteering moves on top of [`neighbours`]: every order with one
+/// optional visit removed, and every order with one unvisited optional
+/// member inserted at each position.
+pub fn subset_neighbours<T: Clone + Eq + std::hash::Hash>(
+    order: &[T],
+    optional: &[T],
+) -> Vec<Vec<T>> {
+    let mut out = Vec::new();
+    for (i, c) in order.iter().enumerate() {
+        if optional.contains(c) {
+            let mut o = order.to_vec();
+            o.remove(i);
+            out.push(o);
+        }
+    }
+    for c in optional.iter().filter(|c| !order.contains(c)) {
+        for pos in 0..=order.len() {
+            let mut o = order.to_vec();
+            o.insert(pos, c.clone());
+            out.push(o);
+        }
+    }
+    out
+}
+
 /// Improves a verified `first` answer of [`solve_sequenced`] by re-solving
 /// neighbouring orders within `budget`. Returns the best verified answer
 /// (`first` itself when nothing better verified, or when `first` is not
@@ -93,13 +120,15 @@ pub fn improve_order(
         return Ok((first, log));
     }
     let hints = guess::infer_hints(problem)?;
+    let optional = guess::optional_members(problem, &hints);
     let mut best = first;
     let mut tried: HashSet<Vec<(usize, usize)>> = HashSet::new();
     tried.insert(best.order.clone());
     'outer: loop {
         let mut cand: Vec<Vec<(usize, usize)>> = neighbours(&best.order)
             .into_iter()
-            .filter(|o| !tried.contains(o))
+            .chain(subset_neighbours(&best.order, &optional))
+            .filter(|o| !tried.contains(o) && !o.is_empty())
             .collect();
         let Some(len) = guess::order_lengths(problem, &hints, &cand) else {
             log.exhausted = true;
@@ -155,6 +184,17 @@ pub fn improve_order(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn subset_neighbours_remove_and_insert_optional_members() {
+        let n = subset_neighbours(&[1, 2, 3], &[2, 5]);
+        // Remove 2 (the only optional visit), insert 5 at 4 positions.
+        assert_eq!(n.len(), 1 + 4);
+        assert!(n.contains(&vec![1, 3]));
+        assert!(n.contains(&vec![5, 1, 2, 3]));
+        assert!(n.contains(&vec![1, 2, 3, 5]));
+        assert!(!n.iter().any(|o| o.len() == 2 && !o.contains(&1)));
+    }
 
     #[test]
     fn neighbours_are_the_2opt_and_single_move_orders() {
