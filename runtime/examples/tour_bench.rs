@@ -15,7 +15,6 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use tgx_runtime::strategy::tour::{self, Instance, SearchOptions};
-use tgx_runtime::tgraph::Geometry;
 
 const NAMES: [&str; 26] = [
     "concentricCircles1",
@@ -60,16 +59,7 @@ fn load(path: &std::path::Path) -> Option<Instance> {
         .filter_map(|r| r.as_f64())
         .collect();
     let depot = pair(&d["depot"])?;
-    let cities = centers
-        .iter()
-        .zip(&radius)
-        .map(|(&c, &r)| Geometry::Ellipse {
-            center: c,
-            axes: [r, r],
-            angle: 0.0,
-        })
-        .collect();
-    Some(Instance::new(depot, depot, cities))
+    Some(Instance::disks(depot, &centers, &radius))
 }
 
 fn main() {

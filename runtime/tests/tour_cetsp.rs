@@ -21,16 +21,7 @@ fn cetsp(name: &str) -> (Instance, f64) {
         .map(|r| r.as_f64().unwrap())
         .collect();
     let depot = pair(&d["depot"]);
-    let cities = centers
-        .iter()
-        .zip(&radius)
-        .map(|(&c, &r)| Geometry::Ellipse {
-            center: c,
-            axes: [r, r],
-            angle: 0.0,
-        })
-        .collect();
-    (Instance::new(depot, depot, cities), best)
+    (Instance::disks(depot, &centers, &radius), best)
 }
 
 fn solve(name: &str, opts: &SearchOptions) -> (f64, f64, f64) {

@@ -63,7 +63,7 @@ pub fn phi(g: &Geometry, p: [f64; 2]) -> f64 {
 
 /// `1` for a counter-clockwise polygon, `-1` for a clockwise one (the sign
 /// of its shoelace area).
-fn orientation(vertices: &[[f64; 2]]) -> f64 {
+pub(crate) fn orientation(vertices: &[[f64; 2]]) -> f64 {
     let n = vertices.len();
     let area: f64 = (0..n)
         .map(|i| {

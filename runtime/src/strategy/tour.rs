@@ -158,14 +158,7 @@ fn ccw_vertices(g: &Geometry) -> Vec<P> {
         Geometry::Polygon { vertices } => vertices.clone(),
         Geometry::Ellipse { .. } => Vec::new(),
     };
-    let n = v.len();
-    let area: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (v[i], v[(i + 1) % n]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum();
-    if area < 0.0 {
+    if order::orientation(&v) < 0.0 {
         v.reverse();
     }
     v
@@ -403,6 +396,20 @@ impl Instance {
     /// An instance without forbidden sets.
     pub fn new(start: P, end: P, cities: Vec<Geometry>) -> Instance {
         Instance::with_obstacles(start, end, cities, Vec::new(), None)
+    }
+
+    /// A closed close-enough tour from `depot` through disks (CETSP).
+    pub fn disks(depot: P, centers: &[P], radius: &[f64]) -> Instance {
+        let cities = centers
+            .iter()
+            .zip(radius)
+            .map(|(&c, &r)| Geometry::Ellipse {
+                center: c,
+                axes: [r, r],
+                angle: 0.0,
+            })
+            .collect();
+        Instance::new(depot, depot, cities)
     }
 
     /// An instance with forbidden sets. `surrogate`, when given, must be
