@@ -117,15 +117,21 @@ pub struct Args<'a> {
     pub quiet: bool,
 }
 
-/// The direct polish of a verified sequenced answer (`--polish`): kept
-/// when it verifies with a smaller exact objective.
-fn polish(problem: &Problem, seq: Outcome, a: &Args, time_limit: Option<Duration>) -> Outcome {
+/// Options of the direct strategy from the command line.
+fn direct_options(a: &Args, scheme: Scheme, time_limit: Option<Duration>) -> DirectOptions {
     let mut o = DirectOptions::default();
     o.solve.verbose = a.log;
-    o.solve.scheme = Scheme::Trapezoidal;
+    o.solve.scheme = scheme;
     o.solve.line_search = a.line_search.get();
     o.solve.algorithm = a.nlp.get();
     o.solve.time_limit = time_limit;
+    o
+}
+
+/// The direct polish of a verified sequenced answer (`--polish`): kept
+/// when it verifies with a smaller exact objective.
+fn polish(problem: &Problem, seq: Outcome, a: &Args, time_limit: Option<Duration>) -> Outcome {
+    let o = direct_options(a, Scheme::Trapezoidal, time_limit);
     let t = Instant::now();
     let r = polish_direct(problem, &seq.solution, &o);
     let secs = t.elapsed().as_secs_f64();
@@ -340,12 +346,8 @@ pub fn run(a: &Args) -> ExitCode {
             })
         }
         Strategy::Direct => {
-            let mut o = DirectOptions::default();
-            o.solve.verbose = a.log;
-            o.solve.scheme = a.scheme.map_or(Scheme::Trapezoidal, SchemeArg::scheme);
-            o.solve.line_search = a.line_search.get();
-            o.solve.algorithm = a.nlp.get();
-            o.solve.time_limit = time_limit;
+            let scheme = a.scheme.map_or(Scheme::Trapezoidal, SchemeArg::scheme);
+            let o = direct_options(a, scheme, time_limit);
             solve_direct_seeded(&problem, &o, step, 0.7).map_err(|e| e.to_string())
         }
     };

@@ -42,7 +42,7 @@ use faer::{Conj, MatMut, Par, Side, Spec};
 
 use crate::nlp::Nlp;
 use crate::sparse::{a_mul_add, assemble, at_mul_add};
-use crate::sqp::{build_solution, limit_status, residuals, Bounds, Work};
+use crate::sqp::{build_solution, residuals, Bounds, Stopping, Work};
 use crate::transcribe::{initial_point, layout};
 use crate::{Residuals, Solution, SolveError, SolveOptions, Status};
 
@@ -679,49 +679,60 @@ fn unscale(x: &[f64], d: &[f64], out: &mut [f64]) {
     }
 }
 
-/// Primal-dual steps of the bound multipliers for the primal step
-/// `(dx, ds)`, and their fraction-to-the-boundary step length.
-#[allow(clippy::type_complexity)]
-fn bound_steps(
-    it: &Iterate,
-    st: &Sets,
-    mu: f64,
-    dx: &[f64],
-    ds: &[f64],
-    tau: f64,
-) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, f64) {
-    let n = it.x.len();
-    let m = it.s.len();
-    let mut dzl = vec![0.0; n];
-    let mut dzu = vec![0.0; n];
-    let mut dvl = vec![0.0; m];
-    let mut dvu = vec![0.0; m];
-    let mut az: f64 = 1.0;
-    for j in 0..n {
-        if st.hl[j] {
-            let g = it.x[j] - st.xl[j];
-            dzl[j] = mu / g - it.zl[j] - it.zl[j] / g * dx[j];
-            az = frac_pos(it.zl[j], dzl[j], tau, az);
-        }
-        if st.hu[j] {
-            let g = st.xu[j] - it.x[j];
-            dzu[j] = mu / g - it.zu[j] + it.zu[j] / g * dx[j];
-            az = frac_pos(it.zu[j], dzu[j], tau, az);
+/// Primal-dual steps of the bound multipliers (buffers of one solve).
+struct BoundSteps {
+    zl: Vec<f64>,
+    zu: Vec<f64>,
+    vl: Vec<f64>,
+    vu: Vec<f64>,
+}
+
+impl BoundSteps {
+    fn new(n: usize, m: usize) -> BoundSteps {
+        BoundSteps {
+            zl: vec![0.0; n],
+            zu: vec![0.0; n],
+            vl: vec![0.0; m],
+            vu: vec![0.0; m],
         }
     }
-    for i in 0..m {
-        if st.sl[i] {
-            let g = it.s[i] - st.cl[i];
-            dvl[i] = mu / g - it.vl[i] - it.vl[i] / g * ds[i];
-            az = frac_pos(it.vl[i], dvl[i], tau, az);
+
+    /// The steps for the primal step `(dx, ds)`; returns their
+    /// fraction-to-the-boundary step length. A multiplier `v` of a bound
+    /// with gap `g` whose gap changes by `dg` steps by `μ/g − v − v·dg/g`.
+    fn compute(
+        &mut self,
+        it: &Iterate,
+        st: &Sets,
+        mu: f64,
+        dx: &[f64],
+        ds: &[f64],
+        tau: f64,
+    ) -> f64 {
+        let step = |v: f64, g: f64, dg: f64| mu / g - v - v / g * dg;
+        let mut az: f64 = 1.0;
+        for j in 0..it.x.len() {
+            if st.hl[j] {
+                self.zl[j] = step(it.zl[j], it.x[j] - st.xl[j], dx[j]);
+                az = frac_pos(it.zl[j], self.zl[j], tau, az);
+            }
+            if st.hu[j] {
+                self.zu[j] = step(it.zu[j], st.xu[j] - it.x[j], -dx[j]);
+                az = frac_pos(it.zu[j], self.zu[j], tau, az);
+            }
         }
-        if st.su[i] {
-            let g = st.cu[i] - it.s[i];
-            dvu[i] = mu / g - it.vu[i] + it.vu[i] / g * ds[i];
-            az = frac_pos(it.vu[i], dvu[i], tau, az);
+        for i in 0..it.s.len() {
+            if st.sl[i] {
+                self.vl[i] = step(it.vl[i], it.s[i] - st.cl[i], ds[i]);
+                az = frac_pos(it.vl[i], self.vl[i], tau, az);
+            }
+            if st.su[i] {
+                self.vu[i] = step(it.vu[i], st.cu[i] - it.s[i], -ds[i]);
+                az = frac_pos(it.vu[i], self.vu[i], tau, az);
+            }
         }
+        az
     }
-    (dzl, dzu, dvl, dvu, az)
 }
 
 /// `mu = z_U − z_L` in the sign convention of the crate's residuals.
@@ -897,13 +908,14 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let theta_max = 1e4 * theta0.max(1.0);
     let theta_min = 1e-4 * theta0.max(1.0);
     let mut filter = Filter { pairs: Vec::new() };
+    let mut bsteps = BoundSteps::new(n, m);
     let mut dw_last = 0.0f64;
     let mut iter = 0usize;
     let mut last_alpha = 0.0;
     let mut last_dw: f64 = 0.0;
     let mut last_nf = 0usize;
     let mut last_tag = ' ';
-    let mut n_accept = 0usize;
+    let mut stopping = Stopping::default();
     let mut best: Option<(f64, Iterate)> = None;
     let mut force_mu_down = false;
     // Restoration state.
@@ -960,16 +972,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             break;
         }
         let acceptable = !resto && e0.e <= opts.acceptable_tol;
-        if acceptable {
-            n_accept += 1;
-            if n_accept >= opts.acceptable_iter {
-                status = Status::Acceptable;
-                break;
-            }
-        } else {
-            n_accept = 0;
-        }
-        if let Some(s) = limit_status(iter, acceptable, start, opts) {
+        if let Some(s) = stopping.check(acceptable, acceptable, iter, start, opts) {
             status = s;
             break;
         }
@@ -1417,11 +1420,13 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // ---- accept --------------------------------------------------------------
         // The accepted step (a second-order correction replaces the whole
         // primal-dual step), and the bound-multiplier steps from it.
-        let (sdx, sds, sdy, a) = match soc_dx.take() {
-            Some((sx, ss, sy, a)) => (sx, ss, sy, a),
-            None => (dx.clone(), ds.clone(), dyy.clone(), alpha),
+        let soc = soc_dx.take();
+        let (sdx, sds, sdy, a): (&[f64], &[f64], &[f64], f64) = match &soc {
+            Some((sx, ss, sy, a)) => (sx, ss, sy, *a),
+            None => (&dx, &ds, &dyy, alpha),
         };
-        let (dzl, dzu, dvl, dvu, az) = bound_steps(&it, &st, mu_k, &sdx, &sds, tau);
+        let az = bsteps.compute(&it, &st, mu_k, sdx, sds, tau);
+        let (dzl, dzu, dvl, dvu) = (&bsteps.zl, &bsteps.zu, &bsteps.vl, &bsteps.vu);
         for j in 0..n {
             it.x[j] += a * sdx[j];
         }

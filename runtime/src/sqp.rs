@@ -196,6 +196,36 @@ pub(crate) fn residuals(
 /// The status at the iteration or wall-clock limit (`Acceptable` when the
 /// point is acceptable), or `None` while neither is reached. Shared by the
 /// SQP and the interior-point loop.
+/// The stopping rules both NLP solvers share: `Acceptable` after
+/// `opts.acceptable_iter` consecutive iterates that `count`, then the
+/// iteration and time limits ([`limit_status`], `Acceptable` there when
+/// the current iterate is `acceptable`).
+#[derive(Default)]
+pub(crate) struct Stopping {
+    n_accept: usize,
+}
+
+impl Stopping {
+    pub(crate) fn check(
+        &mut self,
+        count: bool,
+        acceptable: bool,
+        iter: usize,
+        start: Instant,
+        opts: &SolveOptions,
+    ) -> Option<Status> {
+        if count {
+            self.n_accept += 1;
+            if self.n_accept >= opts.acceptable_iter {
+                return Some(Status::Acceptable);
+            }
+        } else {
+            self.n_accept = 0;
+        }
+        limit_status(iter, acceptable, start, opts)
+    }
+}
+
 pub(crate) fn limit_status(
     iter: usize,
     acceptable: bool,
@@ -307,7 +337,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut last_alpha = 0.0;
     let mut last_qp = 0usize;
     let mut last_tag = ' ';
-    let mut n_accept = 0usize;
+    let mut stopping = Stopping::default();
     let mut n_stall = 0usize;
     let mut f_prev = f64::NAN;
     let mut restoration = false;
@@ -367,16 +397,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             status = Status::Acceptable;
             break;
         }
-        if acceptable && !restoration {
-            n_accept += 1;
-            if n_accept >= opts.acceptable_iter {
-                status = Status::Acceptable;
-                break;
-            }
-        } else {
-            n_accept = 0;
-        }
-        if let Some(s) = limit_status(iter, acceptable, start, opts) {
+        if let Some(s) = stopping.check(acceptable && !restoration, acceptable, iter, start, opts) {
             status = s;
             break;
         }

@@ -162,17 +162,37 @@ pub(crate) fn solve_stage(
     }
 }
 
-/// Whether every failed check of `report` is a forbidden set cut between
-/// nodes by at most 0.1 in its set function (what a margin repairs).
+/// How far a failed check's value lies outside its bounds (0 when not
+/// finite).
+pub(crate) fn excess(c: &crate::verify::Check) -> f64 {
+    let e = if c.value > c.hi {
+        c.value - c.hi
+    } else {
+        c.lo - c.value
+    };
+    if e.is_finite() {
+        e
+    } else {
+        0.0
+    }
+}
+
+/// Set-function depth up to which a forbidden-set failure is a corner cut
+/// between nodes that a margin clears; deeper cuts need a finer mesh.
+pub(crate) const SHALLOW_CUT: f64 = 0.1;
+
+/// Whether a failed check is a forbidden set entered between nodes (its
+/// name is `outside <set>`) by at most [`SHALLOW_CUT`].
+pub(crate) fn shallow_cut(c: &crate::verify::Check) -> bool {
+    c.name.starts_with("outside ") && excess(c) <= SHALLOW_CUT
+}
+
+/// Whether every failed check of `report` is a [`shallow_cut`] (what the
+/// sequenced strategy's margin repair fixes in one re-solve).
 fn only_shallow_cuts(report: &Report) -> bool {
     let mut any = false;
     for c in report.failures() {
-        let excess = if c.value > c.hi {
-            c.value - c.hi
-        } else {
-            c.lo - c.value
-        };
-        if !(c.name.starts_with("outside ") && excess <= 0.1) {
+        if !shallow_cut(c) {
             return false;
         }
         any = true;

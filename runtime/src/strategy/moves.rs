@@ -147,11 +147,10 @@ pub fn improve_order(
             o.order = Some(order);
             o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
             o.solve.verbose = false;
+            log.tried += 1;
             let Ok(r) = solve_sequenced(problem, &o) else {
-                log.tried += 1;
                 continue;
             };
-            log.tried += 1;
             if !r.outcome.report.verified {
                 continue;
             }

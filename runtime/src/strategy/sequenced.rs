@@ -946,12 +946,7 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
         .flat_map(|p| p.names.iter().map(String::as_str))
         .collect();
     for c in report.failures() {
-        let excess = if c.value > c.hi {
-            c.value - c.hi
-        } else {
-            c.lo - c.value
-        };
-        let excess = if excess.is_finite() { excess } else { 0.0 };
+        let excess = super::excess(c);
         let n = c.name.as_str();
         if n.starts_with("outside ") {
             // The trajectory cuts the obstacle's corner between nodes by
@@ -960,7 +955,7 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
             // A deep cut (the route jumps across a thin part of the set
             // between two nodes) is not a corner: a margin cannot clear it
             // at this mesh, finer intervals can.
-            if excess > 0.1 {
+            if !super::shallow_cut(c) {
                 margins.forbid += 0.25 * excess.min(1.0) + 1e-4;
                 refine = true;
             } else {
