@@ -52,7 +52,7 @@ impl Trajectory for SolutionTrajectory<'_> {
     }
     fn point(&self, t: f64, v: &mut [f64]) {
         let phases = &self.solution.phases;
-        let k = phases.iter().rposition(|p| p.t0 <= t).unwrap_or(0);
+        let k = phases.partition_point(|p| p.t0 <= t).saturating_sub(1);
         let (x, u) = phases[k].interpolate(t);
         let (nx, nu) = (x.len(), u.len());
         v[..nx].copy_from_slice(&x);
@@ -194,6 +194,11 @@ fn check(name: String, value: f64, lo: f64, hi: f64, tol: f64) -> Check {
     }
 }
 
+/// Grid points of `[a, b]` closer than this are merged into one.
+fn grid_merge(a: f64, b: f64) -> f64 {
+    1e-12 * (1.0 + (b - a).abs())
+}
+
 /// The verification grid: `n` uniform cells plus the breakpoints.
 fn grid(traj: &dyn Trajectory, n: usize) -> Vec<f64> {
     let (a, b) = (traj.t0(), traj.tf());
@@ -205,7 +210,7 @@ fn grid(traj: &dyn Trajectory, n: usize) -> Vec<f64> {
             .filter(|t| t.is_finite() && *t > a && *t < b),
     );
     g.sort_by(f64::total_cmp);
-    let eps = 1e-12 * (1.0 + (b - a).abs());
+    let eps = grid_merge(a, b);
     g.dedup_by(|x, y| (*x - *y).abs() <= eps);
     g
 }
@@ -576,6 +581,7 @@ pub fn verify(
     }
 
     // Dynamics: RK4 of the controls from x(t0), against the states.
+    let merge = grid_merge(t0, tf);
     let x0: Vec<f64> = ctx.at(t0)[..nx].to_vec();
     let mut xi = x0.clone();
     let mut xscale = vec![1.0f64; nx];
@@ -589,8 +595,12 @@ pub fn verify(
             continue;
         }
         // Stage times nudged inside (a, b) so a control jump at a breakpoint
-        // is seen from the correct side.
-        let nudge = 1e-9 * h;
+        // is seen from the correct side. The grid merges points closer than
+        // `merge`, so a phase boundary can sit up to `merge` inside the
+        // cell (a dwell the solver shrank to ~1e-9): the nudge steps past
+        // that sliver too, or the first stage reads the shrunk phase's
+        // control for the whole cell.
+        let nudge = (1e-9 * h).max(2.0 * merge).min(0.25 * h);
         let stages = [
             (a + nudge, 0.0),
             (a + 0.5 * h, 0.5),

@@ -979,6 +979,10 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
     refine
 }
 
+/// Least fraction of its speed limit at which a single integrator's guess
+/// travels in the sequenced strategy.
+const SINGLE_INTEGRATOR_SPEED: f64 = 0.95;
+
 /// Solves `problem` with the sequenced strategy: an order from the
 /// obstacle-aware surrogate (or `opts.order`), a guess along it, the
 /// multi-phase dwell problem, exact verification, and repairs of
@@ -989,7 +993,17 @@ pub fn solve_sequenced(
 ) -> Result<Sequenced, StrategyError> {
     let start = Instant::now();
     let hints = guess::infer_hints(problem)?;
-    let seed = guess::seed_with_order(problem, &hints, opts.speed_fraction, opts.order.as_deref())
+    // A single integrator (`l' = w`, the speed a control) needs no margin
+    // for accelerating: its guess starts near the limit, where a
+    // minimum-time tour's optimum is. From 0.7 of it the interior point
+    // spent 480 iterations on CETSP rotatingDiamonds5 speeding the tour up.
+    let single = hints.position_rate.is_some() && hints.velocity.is_none();
+    let fraction = if single {
+        opts.speed_fraction.max(SINGLE_INTEGRATOR_SPEED)
+    } else {
+        opts.speed_fraction
+    };
+    let seed = guess::seed_with_order(problem, &hints, fraction, opts.order.as_deref())
         .ok_or_else(|| {
             Unsupported(
                 "the sequenced strategy needs the vehicle's position among the states \
