@@ -916,7 +916,9 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut last_nf = 0usize;
     let mut last_tag = ' ';
     let mut stopping = Stopping::default();
-    let mut best: Option<(f64, Iterate)> = None;
+    // (max residual, primal residual, iterate) of the best iterate outside
+    // restoration.
+    let mut best: Option<(f64, f64, Iterate)> = None;
     let mut force_mu_down = false;
     // Restoration state.
     let mut resto = false;
@@ -965,13 +967,18 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         }
         let score = res.primal.max(res.dual).max(res.compl);
         if !resto && best.as_ref().is_none_or(|b| score < b.0) {
-            best = Some((score, it.clone()));
+            best = Some((score, res.primal, it.clone()));
         }
         if !resto && e0.e <= tol {
             status = Status::Optimal;
             break;
         }
         let acceptable = !resto && e0.e <= opts.acceptable_tol;
+        let feasible = !resto && res.primal <= opts.acceptable_tol;
+        if stopping.stalled(feasible, nlp.f_raw, res.dual, opts) {
+            status = Status::Acceptable;
+            break;
+        }
         if let Some(s) = stopping.check(acceptable, acceptable, iter, start, opts) {
             status = s;
             break;
@@ -1582,12 +1589,32 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             Status::NumericalFailure
         };
     }
-    if !matches!(
-        status,
-        Status::Optimal | Status::Acceptable | Status::LocallyInfeasible
-    ) {
-        if let Some((score, b)) = best {
-            if score < final_res.primal.max(final_res.dual).max(final_res.compl) {
+    // "Locally infeasible" only when no feasible iterate was seen: a
+    // restoration that stalls after the loop circled a feasible optimum
+    // (rotatingDiamonds2: 120 iterations at the optimum, dual 2e-8 against
+    // tol 1e-8, then a restoration that ends at a stationary point of the
+    // violation) returns that optimum.
+    let mut restore_best = false;
+    if status == Status::LocallyInfeasible {
+        if let Some((score, primal, _)) = &best {
+            if *primal <= opts.acceptable_tol {
+                status = if *score <= opts.acceptable_tol {
+                    Status::Acceptable
+                } else {
+                    Status::NumericalFailure
+                };
+                restore_best = true;
+            }
+        }
+    }
+    if restore_best
+        || !matches!(
+            status,
+            Status::Optimal | Status::Acceptable | Status::LocallyInfeasible
+        )
+    {
+        if let Some((score, _, b)) = best {
+            if restore_best || score < final_res.primal.max(final_res.dual).max(final_res.compl) {
                 it = b;
                 project(&mut it);
                 unscale(&it.x, &d, &mut zu);

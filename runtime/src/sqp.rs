@@ -23,6 +23,27 @@ use crate::{
 
 const ETA: f64 = 1e-4;
 const REG_MIN: f64 = 1e-9;
+/// The QP step lives in an ℓ∞ trust region `|Δ|∞ ≤ δ` (scaled variables,
+/// so `δ = 1` is the width of a variable's scaling range). Without it the
+/// first QP of a problem whose curvature vanishes along some directions is
+/// bounded only by far variable bounds: on Goddard (trapezoidal, 1000
+/// nodes) clarabel's objective crept from −8.14e4 to −8.18e4 over 130
+/// iterations of one QP. `δ` starts at [`TR_INIT`], doubles after a full
+/// step that reached it, and shrinks to the accepted step after a
+/// backtracking line search, so it never limits the fast local steps.
+const TR_INIT: f64 = 1.0;
+/// The region only has to keep the QP bounded; below this (relative)
+/// radius it would stall a solve whose line search backtracks at
+/// round-off level (robot: collapsed to 1e-8 after a converged iterate).
+const TR_MIN: f64 = 1e-3;
+/// Merit reduction over predicted reduction below which the region
+/// shrinks; a full step that reached the region and did better lets it
+/// double (the line search globalises; the region only keeps the QP
+/// bounded, so it grows readily).
+const TR_SHRINK_RATIO: f64 = 0.25;
+const TR_MAX: f64 = 1e8;
+/// Radius factor of the retry when a QP is inconsistent inside the region.
+const TR_LIFT: f64 = 1e4;
 /// Weight of the augmented-Lagrangian term on the equality rows of the
 /// exact-Hessian QP (scaled variables and rows, so O(1)). Measured on the
 /// validation set: 1 and 10 give the same iteration counts, 1 fewer QP
@@ -193,19 +214,51 @@ pub(crate) fn residuals(
     }
 }
 
-/// The status at the iteration or wall-clock limit (`Acceptable` when the
-/// point is acceptable), or `None` while neither is reached. Shared by the
-/// SQP and the interior-point loop.
 /// The stopping rules both NLP solvers share: `Acceptable` after
 /// `opts.acceptable_iter` consecutive iterates that `count`, then the
 /// iteration and time limits ([`limit_status`], `Acceptable` there when
-/// the current iterate is `acceptable`).
-#[derive(Default)]
+/// the current iterate is `acceptable`); and the stall rule
+/// ([`Stopping::stalled`]).
 pub(crate) struct Stopping {
     n_accept: usize,
+    n_stall: usize,
+    f_prev: f64,
+}
+
+impl Default for Stopping {
+    fn default() -> Self {
+        Stopping {
+            n_accept: 0,
+            n_stall: 0,
+            f_prev: f64::NAN,
+        }
+    }
 }
 
 impl Stopping {
+    /// IPOPT's `acceptable_obj_change_tol`: true after
+    /// `opts.acceptable_iter` consecutive iterates that are `feasible` (to
+    /// the acceptable tolerance) with an objective `f` that no longer moves
+    /// (1e-10 relative), while the dual residual stalls at most 1e6× the
+    /// acceptable tolerance (degenerate multipliers, e.g. duplicated rows
+    /// of a control-only path constraint under piecewise-constant controls;
+    /// or an interior point circling an optimum at μ_min).
+    pub(crate) fn stalled(
+        &mut self,
+        feasible: bool,
+        f: f64,
+        dual: f64,
+        opts: &SolveOptions,
+    ) -> bool {
+        if feasible && (f - self.f_prev).abs() <= 1e-10 * f.abs().max(1.0) {
+            self.n_stall += 1;
+        } else {
+            self.n_stall = 0;
+        }
+        self.f_prev = f;
+        self.n_stall >= opts.acceptable_iter.max(1) && dual <= 1e6 * opts.acceptable_tol.max(1e-12)
+    }
+
     pub(crate) fn check(
         &mut self,
         count: bool,
@@ -266,6 +319,35 @@ fn trial_merit(
     Ok((obj * nlp.f + nu * v, v))
 }
 
+/// QP bounds on `z + Δ`: the variable bounds intersected with the trust
+/// region `|Δ_j| ≤ delta·max(1, |z_j|)` (fixed variables stay fixed). The
+/// region is relative for large variables: a free final time has no bounds
+/// to scale it, and glider's (scaled 1, optimum near 100) crept by
+/// `delta` per iteration under an absolute region.
+fn trust_box(z: &[f64], bd: &Bounds, delta: f64, lo: &mut [f64], hi: &mut [f64]) {
+    for j in 0..z.len() {
+        let (l, h) = (bd.vlo[j], bd.vhi[j]);
+        if l == h {
+            lo[j] = l;
+            hi[j] = h;
+        } else {
+            let w = delta * z[j].abs().max(1.0);
+            lo[j] = l.max(z[j] - w);
+            hi[j] = h.min(z[j] + w).max(lo[j]);
+        }
+    }
+}
+
+/// Drops the QP multipliers of bounds that only the trust region imposed:
+/// they belong to the step limit, not to the NLP.
+fn drop_trust_multipliers(mu: &mut [f64], bd: &Bounds, lo: &[f64], hi: &[f64]) {
+    for j in 0..mu.len() {
+        if (mu[j] > 0.0 && hi[j] < bd.vhi[j]) || (mu[j] < 0.0 && lo[j] > bd.vlo[j]) {
+            mu[j] = 0.0;
+        }
+    }
+}
+
 pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Solution, SolveError> {
     let start = Instant::now();
     let lay = layout(model, opts)?;
@@ -293,7 +375,12 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     // Consecutive line-search failures at a feasible point.
     let mut stuck = 0usize;
     nlp.hessian(&zu, &lam, 1.0, reg)?;
-    let rows = QpRows::new(&bd.clo, &bd.chi, &bd.vlo, &bd.vhi);
+    let mut delta = TR_INIT;
+    let mut tr_lo = vec![0.0; n];
+    let mut tr_hi = vec![0.0; n];
+    trust_box(&z, &bd, delta, &mut tr_lo, &mut tr_hi);
+    // Every free variable gets both bound rows (the trust region's).
+    let rows = QpRows::new(&bd.clo, &bd.chi, &tr_lo, &tr_hi);
     let mut qp = {
         let data = QpData {
             p: &nlp.hess,
@@ -303,8 +390,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             z: &z,
             con_lo: &bd.clo,
             con_hi: &bd.chi,
-            var_lo: &bd.vlo,
-            var_hi: &bd.vhi,
+            var_lo: &tr_lo,
+            var_hi: &tr_hi,
             obj: 1.0,
             rho: 0.0,
             al_rho: 0.0,
@@ -338,8 +425,6 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let mut last_qp = 0usize;
     let mut last_tag = ' ';
     let mut stopping = Stopping::default();
-    let mut n_stall = 0usize;
-    let mut f_prev = f64::NAN;
     let mut restoration = false;
     let mut resto_start_viol = 0.0;
     let mut resto_steps = 0usize;
@@ -378,22 +463,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let acceptable = res.primal <= opts.acceptable_tol
             && res.dual <= opts.acceptable_tol
             && res.compl <= opts.acceptable_tol;
-        // IPOPT's `acceptable_obj_change_tol`: feasible and the objective
-        // no longer moves while the dual residual stalls (degenerate
-        // multipliers, e.g. duplicated rows of a control-only path
-        // constraint under piecewise-constant controls).
-        if !restoration
-            && res.primal <= opts.acceptable_tol
-            && (nlp.f_raw - f_prev).abs() <= 1e-10 * nlp.f_raw.abs().max(1.0)
-        {
-            n_stall += 1;
-        } else {
-            n_stall = 0;
-        }
-        f_prev = nlp.f_raw;
-        if n_stall >= opts.acceptable_iter.max(1)
-            && res.dual <= 1e6 * opts.acceptable_tol.max(1e-12)
-        {
+        let feasible = !restoration && res.primal <= opts.acceptable_tol;
+        if stopping.stalled(feasible, nlp.f_raw, res.dual, opts) {
             status = Status::Acceptable;
             break;
         }
@@ -410,6 +481,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let v0 = viol1(&nlp.c, &bd.clo, &bd.chi);
         let mut lin_viol = 0.0;
         let mut tried_exact = false;
+        trust_box(&z, &bd, delta, &mut tr_lo, &mut tr_hi);
+        let mut lifted = false;
         if !restoration {
             let mut exact = al_rho0 > 0.0 && skip_exact == 0;
             skip_exact = skip_exact.saturating_sub(1);
@@ -425,8 +498,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                     z: &z,
                     con_lo: &bd.clo,
                     con_hi: &bd.chi,
-                    var_lo: &bd.vlo,
-                    var_hi: &bd.vhi,
+                    var_lo: &tr_lo,
+                    var_hi: &tr_hi,
                     obj: 1.0,
                     rho: 0.0,
                     al_rho: if exact { al_rho0 } else { 0.0 },
@@ -443,6 +516,18 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                     SolverStatus::Solved | SolverStatus::AlmostSolved => {
                         got = true;
                         break;
+                    }
+                    SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+                        if !lifted =>
+                    {
+                        // Inconsistent inside the trust region only? Try
+                        // once without it before going elastic: a
+                        // linearisation that cannot close the violation
+                        // within `δ` is not an inconsistent one.
+                        lifted = true;
+                        // (Finite: clarabel needs finite bound rows.)
+                        let wide = (TR_LIFT * delta.max(1.0)).min(TR_MAX);
+                        trust_box(&z, &bd, wide, &mut tr_lo, &mut tr_hi);
                     }
                     SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                         elastic = true;
@@ -493,8 +578,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                 z: &z,
                 con_lo: &bd.clo,
                 con_hi: &bd.chi,
-                var_lo: &bd.vlo,
-                var_hi: &bd.vhi,
+                var_lo: &tr_lo,
+                var_hi: &tr_hi,
                 obj,
                 rho: if restoration { 1.0 } else { rho },
                 al_rho: 0.0,
@@ -520,6 +605,12 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         }
         qp_total += qp_it;
         last_qp = qp_it;
+        drop_trust_multipliers(&mut mu_qp, &bd, &tr_lo, &tr_hi);
+        // The step in the region's (relative) units.
+        let step_inf = dx
+            .iter()
+            .zip(&z)
+            .fold(0.0f64, |m, (d, z)| m.max(d.abs() / z.abs().max(1.0)));
         if !got {
             if restoration {
                 status = Status::NumericalFailure;
@@ -574,6 +665,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // ---- line search -----------------------------------------------------
         let mut alpha = 1.0;
         let mut accepted = false;
+        // Merit at the accepted trial point (for the trust-region ratio).
+        let mut phi_acc = phi0;
         let mut tag = if restoration {
             'r'
         } else if elastic {
@@ -608,6 +701,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                     };
                     if ok {
                         accepted = true;
+                        phi_acc = phi;
                         break;
                     }
                     if alpha == 1.0 && !restoration {
@@ -623,8 +717,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                             z: &z,
                             con_lo: &bd.clo,
                             con_hi: &bd.chi,
-                            var_lo: &bd.vlo,
-                            var_hi: &bd.vhi,
+                            var_lo: &tr_lo,
+                            var_hi: &tr_hi,
                             obj,
                             rho,
                             al_rho: 0.0,
@@ -655,6 +749,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                                         };
                                         if ok {
                                             accepted = true;
+                                            phi_acc = phi;
                                             tag = 's';
                                             break;
                                         }
@@ -704,6 +799,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                 stuck += 1;
                 skip_exact = skip_exact.max(exact_backoff);
                 reg = (reg * 100.0).max(1e-6);
+                delta = (0.25 * step_inf).clamp(TR_MIN, delta.max(TR_MIN));
                 last_tag = 'f';
                 continue;
             }
@@ -723,6 +819,22 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         nlp.eval(&zu, true)?;
         last_tag = tag;
         let a = if tag == 's' { 1.0 } else { alpha };
+        // Agreement of the l1 merit with the QP's prediction: the filter
+        // may accept a step the model predicted badly (a fall in `f` bought
+        // with a rise in violation), and such steps must not widen the
+        // region.
+        // A prediction at round-off level says nothing.
+        let ratio = (phi0 - phi_acc) / (a * pred).max(1e-300);
+        let vague = pred <= 1e-8 * phi0.abs().max(1.0);
+        if vague {
+            // Round-off level: neither the step nor the ratio means much.
+        } else if a < 1.0 {
+            delta = (a * step_inf).clamp(TR_MIN, delta.max(TR_MIN));
+        } else if ratio < TR_SHRINK_RATIO {
+            delta = (0.5 * step_inf).clamp(TR_MIN, delta.max(TR_MIN));
+        } else if step_inf >= 0.99 * delta {
+            delta = (2.0 * delta).min(TR_MAX);
+        }
         if restoration {
             resto_steps += 1;
             let v = viol1(&nlp.c, &bd.clo, &bd.chi);
