@@ -8,7 +8,10 @@
 //!   `p_i = argmin_{p ∈ C_i} |p_{i-1} - p| + |p - p_{i+1}|` ([`best_point`]:
 //!   the chord of the segment through the city when the segment meets it,
 //!   else a 1-D minimisation over the boundary) to a relative change of
-//!   `1e-9`.
+//!   `1e-9`. Those updates stall where consecutive waypoints coincide in
+//!   an overlap, so the final waypoints of a search come from the exact
+//!   second-order cone program (clarabel) when the instance has no
+//!   forbidden sets and no polygon cities ([`exact_waypoints`]).
 //! * Forbidden sets: waypoints are kept outside them (pulled toward the
 //!   city's free anchor), and a leg between cities `u`, `v` costs its
 //!   straight length plus the detour excess of the obstacle-aware surrogate
@@ -656,6 +659,23 @@ impl<'a> State<'a> {
             + self.wp.first().map_or(0.0, |&w| dist(w, self.inst.start))
     }
 
+    /// The order's optimal waypoints ([`exact_waypoints`]) when the
+    /// instance allows and they are shorter, polished by [`reopt_full`]
+    /// (the cone program is solved to ~1e-8).
+    ///
+    /// [`reopt_full`]: State::reopt_full
+    fn reopt_exact(&mut self) {
+        if let Some(wp) = exact_waypoints(self.inst, &self.seq) {
+            let old = std::mem::replace(&mut self.wp, wp);
+            let exact = self.length();
+            let cur = std::mem::replace(&mut self.wp, old);
+            if exact < self.length() {
+                self.wp = cur;
+            }
+        }
+        self.reopt_full();
+    }
+
     /// Full cyclic coordinate descent until the relative change of the
     /// length falls below `1e-9` (forward and backward sweeps).
     fn reopt_full(&mut self) {
@@ -1027,13 +1047,173 @@ impl<'a> State<'a> {
     }
 }
 
-/// The waypoints minimising the length of `start → order → end` (cyclic
-/// coordinate updates to a relative change of `1e-9`), starting from the
-/// cities' anchors.
+/// The waypoints minimising the length of `start → order → end` exactly,
+/// as a second-order cone program solved by clarabel:
+/// `min Σ t_k  s.t.  ‖p_k − p_{k−1}‖ ≤ t_k`, each `p_i` in its city
+/// (ellipses as `‖M(p − c)‖ ≤ 1`, boxes as bounds). `None` when the
+/// instance has forbidden sets (their detour excess is not conic) or a
+/// polygon city, or when clarabel does not solve it.
+///
+/// Cyclic coordinate updates (one waypoint at a time) stall on this
+/// nonsmooth convex problem where consecutive waypoints coincide in an
+/// overlap: on CETSP team2_200 they stopped at 348.6 on an order whose
+/// optimum is 275.2.
+fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{
+        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    };
+    let n = order.len();
+    if n == 0 || !inst.obstacles.is_empty() {
+        return None;
+    }
+    // Columns: p_i (2 each), then t_k for the n + 1 legs.
+    let (np, nt) = (2 * n, n + 1);
+    let mut trow = Vec::new();
+    let mut tcol = Vec::new();
+    let mut tval = Vec::new();
+    let mut b = Vec::new();
+    let mut cones = Vec::new();
+    let mut push = |r: usize, c: usize, v: f64, tr: &mut Vec<usize>| {
+        tr.push(r);
+        tcol.push(c);
+        tval.push(v);
+    };
+    let mut row = 0usize;
+    // Legs: s = [t_k; p_k − p_{k−1}] in the second-order cone.
+    for k in 0..=n {
+        push(row, np + k, -1.0, &mut trow);
+        b.push(0.0);
+        for d in 0..2 {
+            let mut bk = 0.0;
+            if k < n {
+                push(row + 1 + d, 2 * k + d, -1.0, &mut trow);
+            } else {
+                bk += inst.end[d];
+            }
+            if k > 0 {
+                push(row + 1 + d, 2 * (k - 1) + d, 1.0, &mut trow);
+            } else {
+                bk -= inst.start[d];
+            }
+            b.push(-bk);
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+        row += 3;
+    }
+    // Ellipses: s = [1; M(p − c)] in the second-order cone.
+    let mut boxes = Vec::new();
+    for (i, &c) in order.iter().enumerate() {
+        match &inst.cities[c] {
+            Geometry::Ellipse {
+                center,
+                axes,
+                angle,
+            } => {
+                if axes[0] <= 0.0 || axes[1] <= 0.0 {
+                    return None;
+                }
+                let (sn, cs) = angle.sin_cos();
+                // M = diag(1/a) Rᵀ.
+                let m = [[cs / axes[0], sn / axes[0]], [-sn / axes[1], cs / axes[1]]];
+                b.push(1.0);
+                for (d, md) in m.iter().enumerate() {
+                    push(row + 1 + d, 2 * i, -md[0], &mut trow);
+                    push(row + 1 + d, 2 * i + 1, -md[1], &mut trow);
+                    b.push(-(md[0] * center[0] + md[1] * center[1]));
+                }
+                cones.push(SupportedConeT::SecondOrderConeT(3));
+                row += 3;
+            }
+            Geometry::Box { lo, hi } => boxes.push((i, *lo, *hi)),
+            Geometry::Polygon { .. } => return None,
+        }
+    }
+    // Boxes: lo ≤ p ≤ hi.
+    let nb = 4 * boxes.len();
+    for (i, lo, hi) in boxes {
+        for d in 0..2 {
+            push(row, 2 * i + d, 1.0, &mut trow);
+            b.push(hi[d]);
+            push(row + 1, 2 * i + d, -1.0, &mut trow);
+            b.push(-lo[d]);
+            row += 2;
+        }
+    }
+    if nb > 0 {
+        cones.push(SupportedConeT::NonnegativeConeT(nb));
+    }
+    let asm = crate::sparse::assemble(row, np + nt, &trow, &tcol);
+    let mut a: CscMatrix<f64> = asm.mat;
+    a.nzval.iter_mut().for_each(|v| *v = 0.0);
+    for (k, &sl) in asm.slot.iter().enumerate() {
+        a.nzval[sl] += tval[k];
+    }
+    let p = CscMatrix::new(np + nt, np + nt, vec![0; np + nt + 1], vec![], vec![]);
+    let mut q = vec![0.0; np + nt];
+    q[np..].iter_mut().for_each(|v| *v = 1.0);
+    let settings = DefaultSettingsBuilder::<f64>::default()
+        .verbose(false)
+        .build()
+        .ok()?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    if !matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
+        return None;
+    }
+    let x = &solver.solution.x;
+    // Interior-point solutions sit up to ~1e-8 outside a boundary: pull
+    // each waypoint into its city.
+    let wp = order
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| {
+            let pt = [x[2 * i], x[2 * i + 1]];
+            into_city(&inst.cities[c], pt)
+        })
+        .collect();
+    Some(wp)
+}
+
+/// `p` pulled into `g` (ellipse: radially toward the centre in its frame;
+/// box: clamped); polygons unchanged.
+fn into_city(g: &Geometry, p: P) -> P {
+    match g {
+        Geometry::Ellipse {
+            center,
+            axes,
+            angle,
+        } => {
+            let (sn, cs) = angle.sin_cos();
+            let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+            let (u, v) = (
+                (cs * dx + sn * dy) / axes[0],
+                (-sn * dx + cs * dy) / axes[1],
+            );
+            let r = u.hypot(v);
+            if r <= 1.0 - 1e-12 {
+                p
+            } else {
+                let k = (1.0 - 1e-12) / r;
+                [center[0] + k * dx, center[1] + k * dy]
+            }
+        }
+        Geometry::Box { lo, hi } => [p[0].clamp(lo[0], hi[0]), p[1].clamp(lo[1], hi[1])],
+        Geometry::Polygon { .. } => p,
+    }
+}
+
+/// The waypoints minimising the length of `start → order → end`: the cone
+/// program of [`exact_waypoints`] where it applies, polished (or, with
+/// forbidden sets or polygons, found) by cyclic coordinate updates to a
+/// relative change of `1e-9` from the cities' anchors.
 pub fn optimize_waypoints(inst: &Instance, order: &[usize]) -> Tour {
     let order: Vec<usize> = order.iter().copied().filter(|&c| c < inst.len()).collect();
     let mut s = State::new(inst, order);
-    s.reopt_full();
+    s.reopt_exact();
     s.tour()
 }
 
@@ -1095,7 +1275,7 @@ pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
         .saturating_mul((inst.len() / CITIES_PER_KICK).max(1));
     f.ils(rounds, opts.seed, deadline);
     let mut s = f.s;
-    s.reopt_full();
+    s.reopt_exact();
     s.tour()
 }
 
@@ -2340,6 +2520,41 @@ mod tests {
             assert!(f >= sampled - 1e-6, "{a:?} {b:?}: {f} << sampled {sampled}");
         }
         assert!(checked > 100, "{checked}");
+    }
+
+    #[test]
+    fn exact_waypoints_reach_the_common_point_of_overlapping_cities() {
+        // Every city contains (9, 0), the point of the smallest one nearest
+        // the depot, so the closed tour's optimum is 2·9 = 18 whatever the
+        // order (a rotated ellipse and a box among them).
+        let d = |c: P, r: f64| Geometry::Ellipse {
+            center: c,
+            axes: [r, r],
+            angle: 0.0,
+        };
+        let cities = vec![
+            d([10.0, 1.0], 2.0),
+            d([10.0, 0.0], 1.0),
+            Geometry::Box {
+                lo: [8.5, -0.5],
+                hi: [9.5, 0.5],
+            },
+            d([10.0, -1.0], 2.0),
+            Geometry::Ellipse {
+                center: [9.0, 2.0],
+                axes: [3.0, 0.5],
+                angle: std::f64::consts::FRAC_PI_2,
+            },
+        ];
+        let inst = Instance::new([0.0, 0.0], [0.0, 0.0], cities);
+        for order in [[0, 1, 2, 3, 4], [4, 3, 2, 1, 0], [2, 0, 4, 1, 3]] {
+            let t = optimize_waypoints(&inst, &order);
+            assert!((t.length - 18.0).abs() < 1e-7, "{order:?}: {}", t.length);
+            for (&c, &w) in t.order.iter().zip(&t.waypoints) {
+                let phi = order::phi(&inst.cities[c], w);
+                assert!(phi <= 1e-12, "{c}: {w:?} phi {phi:e}");
+            }
+        }
     }
 
     #[test]
