@@ -26,9 +26,12 @@ subprocess timeout of S + max(15, S/4) seconds; a killed run is a row
 
 Independent checks from DIR/solution.json (column "check"; "ok" when all
 agree), computed on the sampled trajectory (>= 1000 points, a polyline):
-* cetsp: polyline length of the label vs the objective (flag above 0.5 %);
-  every disk within radius + tol of the polyline (tol = 1e-3 · radius +
-  1e-6; flags misses); start and end at the depot;
+* cetsp: polyline length of the label vs the objective (flag when the
+  polyline is more than 0.5 % longer: it cuts corners, so shorter is
+  expected); every disk within radius + tol of the polyline (tol = 1e-3 ·
+  radius + 1e-6 + half the longest sample segment next to the nearest
+  point, the room for a kink between samples; flags misses); start and end
+  at the depot;
 * op: score recomputed from the points within 1.5 r + wmax·dt/2 of the
   polyline (dt = sample step: room for a hairpin between samples) vs the
   objective; tf - t0 <= tmax and polyline length <= tmax (budget violation);
@@ -155,9 +158,11 @@ def seg_dist(p, a, b):
 
 
 def poly_dist(p, pts):
-    """Distance from p to the polyline pts (list of (x, y)), and the length of
-    the nearest segment (the sampling's own resolution there)."""
-    best, seg = math.inf, 0.0
+    """Distance from p to the polyline pts (list of (x, y)), and the sampling's
+    own resolution there: the longest of the nearest segment and its two
+    neighbours (a kink of the true path between samples can sit half of
+    either adjacent segment away from the chord)."""
+    best, at = math.inf, -1
     for i in range(len(pts) - 1):
         a, b = pts[i], pts[i + 1]
         # cheap reject on the bounding box
@@ -166,7 +171,12 @@ def poly_dist(p, pts):
             continue
         dd = seg_dist(p, a, b)
         if dd < best:
-            best, seg = dd, math.hypot(b[0] - a[0], b[1] - a[1])
+            best, at = dd, i
+    seg = 0.0
+    for i in (at - 1, at, at + 1):
+        if 0 <= i < len(pts) - 1:
+            a, b = pts[i], pts[i + 1]
+            seg = max(seg, math.hypot(b[0] - a[0], b[1] - a[1]))
     return best, seg
 
 
@@ -209,7 +219,10 @@ def check_cetsp(data, sol, row):
         return ["no trajectory"]
     L = poly_len(pts)
     row["recomputed"] = L
-    if obj is not None and abs(L - obj) > 5e-3 * max(obj, 1e-9):
+    # One-sided: the polyline through the samples cuts the route's corners
+    # (shorter), and in the minimum-time form tf >= length (speed <= 1), so
+    # only a sampled route longer than the reported value is suspect.
+    if obj is not None and L > obj * (1 + 5e-3) + 1e-9:
         flags.append(f"sampled length {L:.4f} vs objective {obj:.4f}")
     miss = 0
     worst = 0.0

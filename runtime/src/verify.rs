@@ -269,6 +269,28 @@ fn golden_min(mut f: impl FnMut(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
 /// Inside intervals of `{ t : phi(t) <= 0 }` on the grid, exact to the
 /// bisection tolerance. `phi` is normalised, so a dip search is done in
 /// cells whose end values are both below `dip_below`.
+/// Whether `f`, positive at both ends of `[a, b]`, may reach 0 inside:
+/// the parabola through the ends and the midpoint (exact for a quadratic
+/// `f`, e.g. a disk's set function along a straight cell) dips below a
+/// quarter of the smaller end value, or the midpoint is not above it. One
+/// evaluation instead of a golden-section search per cell: 500 overlapping
+/// CETSP disks ran one in nearly every cell.
+fn may_dip(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, fa: f64, fb: f64) -> bool {
+    let fm = f(0.5 * (a + b));
+    let low = fa.min(fb);
+    if fm <= low {
+        return true;
+    }
+    // f(s) = fa + s (fb - fa) + c s (s - 1) on s ∈ [0, 1], c = 2(fa + fb) - 4 fm.
+    let c = 2.0 * (fa + fb) - 4.0 * fm;
+    if c <= 0.0 {
+        return false;
+    }
+    let s = (0.5 - (fb - fa) / (2.0 * c)).clamp(0.0, 1.0);
+    let min = fa + s * (fb - fa) + c * s * (s - 1.0);
+    min < 0.25 * low
+}
+
 fn inside_intervals(
     mut phi: impl FnMut(f64) -> f64,
     grid: &[f64],
@@ -290,7 +312,7 @@ fn inside_intervals(
             } else {
                 start = Some(r);
             }
-        } else if !ia && fa.min(fb) < dip_below {
+        } else if !ia && fa.min(fb) < dip_below && may_dip(&mut phi, a, b, fa, fb) {
             // Both outside: a hidden dip inside the cell?
             let (tm, fm) = golden_min(&mut phi, a, b);
             if fm <= 0.0 {
@@ -300,7 +322,7 @@ fn inside_intervals(
                     out.push((r1, r2));
                 }
             }
-        } else if ia && fa.max(fb) > -dip_below {
+        } else if ia && fa.max(fb) > -dip_below && may_dip(|t| -phi(t), a, b, -fa, -fb) {
             // Both inside: a hidden excursion outside?
             let (tm, fm) = golden_min(|t| -phi(t), a, b);
             if -fm > 0.0 {
@@ -375,13 +397,23 @@ pub fn verify(
     // Set membership: every family member's inside intervals.
     let mut phi_err: Option<EvalError> = None;
     let mut member_intervals: Vec<Vec<Vec<(f64, f64)>>> = Vec::new();
+    // The trajectory at the grid points, interpolated once for all members
+    // (500 overlapping CETSP disks spent 17 s re-interpolating it).
+    let table: Vec<f64> = if problem.sets.is_empty() {
+        Vec::new()
+    } else {
+        g.iter().flat_map(|&t| ctx.at(t).to_vec()).collect()
+    };
     for fam in &problem.sets {
         let mut per = Vec::new();
         for m in &fam.members {
             let mut phi = |t: f64| {
-                let v = ctx.at(t).to_vec();
+                let v = match g.binary_search_by(|x| x.total_cmp(&t)) {
+                    Ok(k) => &table[k * nv..(k + 1) * nv],
+                    Err(_) => ctx.at(t),
+                };
                 let mut o = [0.0];
-                match fam.phi.eval(&v, &m.params, &mut o) {
+                match fam.phi.eval(v, &m.params, &mut o) {
                     Ok(()) if o[0].is_finite() => o[0],
                     Ok(()) => f64::INFINITY,
                     Err(e) => {
@@ -919,6 +951,27 @@ mod tests {
         assert_eq!(iv.len(), 2, "{iv:?}");
         assert!((iv[0].1 - 1.0 / 6.0).abs() < 1e-12);
         assert!((iv[1].0 - 5.0 / 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dip_prefilter_keeps_quadratic_dips_and_drops_rises() {
+        // A dip to -0.01 between ends at 1 and 2 (vertex off-centre).
+        let f = |t: f64| 3.01 * (t - 0.4) * (t - 0.4) / 0.36 - 0.01;
+        let (fa, fb) = (f(0.0), f(1.0));
+        assert!(fa > 0.0 && fb > 0.0);
+        assert!(may_dip(f, 0.0, 1.0, fa, fb));
+        // Convex and rising from its lower end: no dip.
+        let g = |t: f64| 1.0 + 0.5 * t * t;
+        assert!(!may_dip(g, 0.0, 1.0, g(0.0), g(1.0)));
+        // A midpoint below both ends is always searched.
+        let m = |t: f64| 1.0 + 0.2 * (t - 0.5) * (t - 0.5);
+        assert!(may_dip(m, 0.0, 1.0, m(0.0), m(1.0)));
+        // Monotone across the cell.
+        let h = |t: f64| 1.0 + t;
+        assert!(!may_dip(h, 0.0, 1.0, 1.0, 2.0));
+        // A hump (concave): no dip.
+        let k = |t: f64| 1.0 + t * (1.0 - t);
+        assert!(!may_dip(k, 0.0, 1.0, 1.0, 1.0));
     }
 
     #[test]
