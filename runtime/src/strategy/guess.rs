@@ -413,7 +413,7 @@ pub struct Seed {
 pub const INSET: f64 = 0.25;
 
 /// [`INSET`] is scaled by this for a visit without a dwell time.
-pub const POINT_INSET: f64 = 0.04;
+pub const POINT_INSET: f64 = 0.004;
 
 /// Per city member (in `cities` order): its score (sum of the rewards of
 /// its `W` functionals) and whether some functional on it has a positive
