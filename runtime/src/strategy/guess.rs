@@ -413,7 +413,7 @@ pub struct Seed {
 pub const INSET: f64 = 0.25;
 
 /// [`INSET`] is scaled by this for a visit without a dwell time.
-pub const POINT_INSET: f64 = 0.004;
+pub const POINT_INSET: f64 = 0.04;
 
 /// Per city member (in `cities` order): its score (sum of the rewards of
 /// its `W` functionals) and whether some functional on it has a positive
@@ -623,7 +623,12 @@ pub fn seed_with_order(
         // a deep inset would lengthen a tour of many small cities by tens
         // of percent (bubbles2: 584 against the close-enough 429).
         let deep = tour::inset(&inst, &tr, frac);
-        let shallow = tour::inset(&inst, &tr, frac * POINT_INSET);
+        // Capped at a hundredth of the mean leg: on heavily overlapping
+        // cities (CETSP team6_500, radius 27, legs of 0.5) a shift
+        // proportional to the radius zig-zags the guess (313.9 against an
+        // exact 272.2 through the waypoints themselves).
+        let mean_leg = tr.length / (tr.order.len().max(1) as f64);
+        let shallow = tour::inset_within(&inst, &tr, frac * POINT_INSET, 0.01 * mean_leg);
         let inset: Vec<[f64; 2]> = tr
             .order
             .iter()

@@ -2340,13 +2340,23 @@ fn op_perturb(s: &mut State, op: &Op, rng: &mut Rng) -> Vec<usize> {
 /// toward each city's anchor, so a dwell can start strictly inside; the
 /// pull is shortened where the way crosses a forbidden set.
 pub fn inset(inst: &Instance, tour: &Tour, inset: f64) -> Vec<P> {
+    inset_within(inst, tour, inset, f64::INFINITY)
+}
+
+/// [`inset`] with each waypoint moved by at most `max_shift`.
+pub fn inset_within(inst: &Instance, tour: &Tour, inset: f64, max_shift: f64) -> Vec<P> {
     let f = inset.clamp(0.0, 1.0);
     tour.order
         .iter()
         .zip(&tour.waypoints)
         .map(|(&c, &w)| {
             let a = inst.anchors[c];
-            let mut t = f;
+            let span = dist(w, a);
+            let mut t = if f * span > max_shift {
+                max_shift / span
+            } else {
+                f
+            };
             while t > 1e-6
                 && !(inst.free(lerp(w, a, t)) && segment_free(&inst.obstacles, w, lerp(w, a, t)))
             {
