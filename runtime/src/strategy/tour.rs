@@ -1096,7 +1096,8 @@ fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
             } else {
                 bk -= inst.start[d];
             }
-            b.push(-bk);
+            // s = b − A x: the constant part of `p_k − p_{k−1}`.
+            b.push(bk);
         }
         cones.push(SupportedConeT::SecondOrderConeT(3));
         row += 3;
@@ -2556,10 +2557,23 @@ mod tests {
                 angle: std::f64::consts::FRAC_PI_2,
             },
         ];
-        let inst = Instance::new([0.0, 0.0], [0.0, 0.0], cities);
+        let inst = Instance::new([0.0, 0.0], [0.0, 0.0], cities.clone());
         for order in [[0, 1, 2, 3, 4], [4, 3, 2, 1, 0], [2, 0, 4, 1, 3]] {
             let t = optimize_waypoints(&inst, &order);
             assert!((t.length - 18.0).abs() < 1e-7, "{order:?}: {}", t.length);
+            for (&c, &w) in t.order.iter().zip(&t.waypoints) {
+                let phi = order::phi(&inst.cities[c], w);
+                assert!(phi <= 1e-12, "{c}: {w:?} phi {phi:e}");
+            }
+        }
+        // Start off the origin (it enters the cone rows as a constant):
+        // the route through the common point (9, 0) is |(12, −4)| + 9, an
+        // upper bound of the optimum.
+        let inst = Instance::new([-3.0, 4.0], [0.0, 0.0], cities);
+        let want = (12.0f64 * 12.0 + 16.0).sqrt() + 9.0;
+        for order in [[0, 1, 2, 3, 4], [2, 0, 4, 1, 3]] {
+            let t = optimize_waypoints(&inst, &order);
+            assert!(t.length <= want + 1e-7, "{order:?}: {} vs {want}", t.length);
             for (&c, &w) in t.order.iter().zip(&t.waypoints) {
                 let phi = order::phi(&inst.cities[c], w);
                 assert!(phi <= 1e-12, "{c}: {w:?} phi {phi:e}");
