@@ -1183,23 +1183,14 @@ fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
 /// box: clamped); polygons unchanged.
 fn into_city(g: &Geometry, p: P) -> P {
     match g {
-        Geometry::Ellipse {
-            center,
-            axes,
-            angle,
-        } => {
-            let (sn, cs) = angle.sin_cos();
-            let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-            let (u, v) = (
-                (cs * dx + sn * dy) / axes[0],
-                (-sn * dx + cs * dy) / axes[1],
-            );
-            let r = u.hypot(v);
+        Geometry::Ellipse { center, .. } => {
+            // `phi + 1` is the squared radius in the ellipse's own frame.
+            let r = (order::phi(g, p) + 1.0).max(0.0).sqrt();
             if r <= 1.0 - 1e-12 {
                 p
             } else {
                 let k = (1.0 - 1e-12) / r;
-                [center[0] + k * dx, center[1] + k * dy]
+                lerp(*center, p, k)
             }
         }
         Geometry::Box { lo, hi } => [p[0].clamp(lo[0], hi[0]), p[1].clamp(lo[1], hi[1])],
@@ -2557,27 +2548,31 @@ mod tests {
                 angle: std::f64::consts::FRAC_PI_2,
             },
         ];
+        // The length over each order, every waypoint in its city.
+        let lengths = |inst: &Instance, orders: &[[usize; 5]]| -> Vec<f64> {
+            orders
+                .iter()
+                .map(|order| {
+                    let t = optimize_waypoints(inst, order);
+                    for (&c, &w) in t.order.iter().zip(&t.waypoints) {
+                        let phi = order::phi(&inst.cities[c], w);
+                        assert!(phi <= 1e-12, "{c}: {w:?} phi {phi:e}");
+                    }
+                    t.length
+                })
+                .collect()
+        };
         let inst = Instance::new([0.0, 0.0], [0.0, 0.0], cities.clone());
-        for order in [[0, 1, 2, 3, 4], [4, 3, 2, 1, 0], [2, 0, 4, 1, 3]] {
-            let t = optimize_waypoints(&inst, &order);
-            assert!((t.length - 18.0).abs() < 1e-7, "{order:?}: {}", t.length);
-            for (&c, &w) in t.order.iter().zip(&t.waypoints) {
-                let phi = order::phi(&inst.cities[c], w);
-                assert!(phi <= 1e-12, "{c}: {w:?} phi {phi:e}");
-            }
+        for l in lengths(&inst, &[[0, 1, 2, 3, 4], [4, 3, 2, 1, 0], [2, 0, 4, 1, 3]]) {
+            assert!((l - 18.0).abs() < 1e-7, "{l}");
         }
         // Start off the origin (it enters the cone rows as a constant):
         // the route through the common point (9, 0) is |(12, −4)| + 9, an
         // upper bound of the optimum.
         let inst = Instance::new([-3.0, 4.0], [0.0, 0.0], cities);
         let want = (12.0f64 * 12.0 + 16.0).sqrt() + 9.0;
-        for order in [[0, 1, 2, 3, 4], [2, 0, 4, 1, 3]] {
-            let t = optimize_waypoints(&inst, &order);
-            assert!(t.length <= want + 1e-7, "{order:?}: {} vs {want}", t.length);
-            for (&c, &w) in t.order.iter().zip(&t.waypoints) {
-                let phi = order::phi(&inst.cities[c], w);
-                assert!(phi <= 1e-12, "{c}: {w:?} phi {phi:e}");
-            }
+        for l in lengths(&inst, &[[0, 1, 2, 3, 4], [2, 0, 4, 1, 3]]) {
+            assert!(l <= want + 1e-7, "{l} vs {want}");
         }
     }
 
