@@ -23,8 +23,9 @@ use crate::{
 
 const ETA: f64 = 1e-4;
 const REG_MIN: f64 = 1e-9;
-/// The QP step lives in an ℓ∞ trust region `|Δ|∞ ≤ δ` (scaled variables,
-/// so `δ = 1` is the width of a variable's scaling range). Without it the
+/// The QP step lives in a relative ℓ∞ trust region
+/// `|Δ_j| ≤ δ·max(1, |z_j|)` ([`trust_box`]; scaled variables, so `δ = 1`
+/// is at least the width of a variable's scaling range). Without it the
 /// first QP of a problem whose curvature vanishes along some directions is
 /// bounded only by far variable bounds: on Goddard (trapezoidal, 1000
 /// nodes) clarabel's objective crept from −8.14e4 to −8.18e4 over 130
@@ -331,11 +332,21 @@ fn trust_box(z: &[f64], bd: &Bounds, delta: f64, lo: &mut [f64], hi: &mut [f64])
             lo[j] = l;
             hi[j] = h;
         } else {
-            let w = delta * z[j].abs().max(1.0);
+            let w = delta * region_scale(z[j]);
             lo[j] = l.max(z[j] - w);
             hi[j] = h.min(z[j] + w).max(lo[j]);
         }
     }
+}
+
+/// The trust region's unit for variable value `z`.
+fn region_scale(z: f64) -> f64 {
+    z.abs().max(1.0)
+}
+
+/// `δ` shrunk toward `to`, never below [`TR_MIN`] nor above `delta`.
+fn shrunk(delta: f64, to: f64) -> f64 {
+    to.min(delta).max(TR_MIN)
 }
 
 /// Drops the QP multipliers of bounds that only the trust region imposed:
@@ -610,7 +621,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let step_inf = dx
             .iter()
             .zip(&z)
-            .fold(0.0f64, |m, (d, z)| m.max(d.abs() / z.abs().max(1.0)));
+            .fold(0.0f64, |m, (d, z)| m.max(d.abs() / region_scale(*z)));
         if !got {
             if restoration {
                 status = Status::NumericalFailure;
@@ -799,7 +810,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                 stuck += 1;
                 skip_exact = skip_exact.max(exact_backoff);
                 reg = (reg * 100.0).max(1e-6);
-                delta = (0.25 * step_inf).clamp(TR_MIN, delta.max(TR_MIN));
+                delta = shrunk(delta, 0.25 * step_inf);
                 last_tag = 'f';
                 continue;
             }
@@ -822,16 +833,14 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // Agreement of the l1 merit with the QP's prediction: the filter
         // may accept a step the model predicted badly (a fall in `f` bought
         // with a rise in violation), and such steps must not widen the
-        // region.
-        // A prediction at round-off level says nothing.
+        // region. A prediction at round-off level says nothing either way.
         let ratio = (phi0 - phi_acc) / (a * pred).max(1e-300);
         let vague = pred <= 1e-8 * phi0.abs().max(1.0);
         if vague {
-            // Round-off level: neither the step nor the ratio means much.
         } else if a < 1.0 {
-            delta = (a * step_inf).clamp(TR_MIN, delta.max(TR_MIN));
+            delta = shrunk(delta, a * step_inf);
         } else if ratio < TR_SHRINK_RATIO {
-            delta = (0.5 * step_inf).clamp(TR_MIN, delta.max(TR_MIN));
+            delta = shrunk(delta, 0.5 * step_inf);
         } else if step_inf >= 0.99 * delta {
             delta = (2.0 * delta).min(TR_MAX);
         }

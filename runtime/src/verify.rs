@@ -399,11 +399,13 @@ pub fn verify(
     let mut member_intervals: Vec<Vec<Vec<(f64, f64)>>> = Vec::new();
     // The trajectory at the grid points, interpolated once for all members
     // (500 overlapping CETSP disks spent 17 s re-interpolating it).
-    let table: Vec<f64> = if problem.sets.is_empty() {
-        Vec::new()
-    } else {
-        g.iter().flat_map(|&t| ctx.at(t).to_vec()).collect()
-    };
+    let mut table: Vec<f64> = Vec::new();
+    if !problem.sets.is_empty() {
+        table.reserve(g.len() * nv);
+        for &t in &g {
+            table.extend_from_slice(ctx.at(t));
+        }
+    }
     for fam in &problem.sets {
         let mut per = Vec::new();
         for m in &fam.members {

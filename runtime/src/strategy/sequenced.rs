@@ -897,7 +897,8 @@ pub struct SequencedOptions {
     pub step: f64,
     /// Fewest intervals per travel and per dwell phase.
     pub min_intervals: (usize, usize),
-    /// The guess travels at this fraction of the speed limit.
+    /// The guess travels at this fraction of the speed limit (a single
+    /// integrator, `l' = w`, at least 0.95 of it: `SINGLE_INTEGRATOR_SPEED`).
     pub speed_fraction: f64,
     /// A visiting order to use instead of the surrogate's.
     pub order: Option<Vec<(usize, usize)>>,

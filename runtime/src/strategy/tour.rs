@@ -666,11 +666,8 @@ impl<'a> State<'a> {
     /// [`reopt_full`]: State::reopt_full
     fn reopt_exact(&mut self) {
         if let Some(wp) = exact_waypoints(self.inst, &self.seq) {
-            let old = std::mem::replace(&mut self.wp, wp);
-            let exact = self.length();
-            let cur = std::mem::replace(&mut self.wp, old);
-            if exact < self.length() {
-                self.wp = cur;
+            if tour_length(self.inst, &self.seq, &wp) < self.length() {
+                self.wp = wp;
             }
         }
         self.reopt_full();
@@ -1069,30 +1066,24 @@ fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
     }
     // Columns: p_i (2 each), then t_k for the n + 1 legs.
     let (np, nt) = (2 * n, n + 1);
-    let mut trow = Vec::new();
-    let mut tcol = Vec::new();
-    let mut tval = Vec::new();
+    // Triplets (row, column, value) of A, with s = b − A x in the cones.
+    let mut a_t: Vec<(usize, usize, f64)> = Vec::new();
     let mut b = Vec::new();
     let mut cones = Vec::new();
-    let mut push = |r: usize, c: usize, v: f64, tr: &mut Vec<usize>| {
-        tr.push(r);
-        tcol.push(c);
-        tval.push(v);
-    };
     let mut row = 0usize;
     // Legs: s = [t_k; p_k − p_{k−1}] in the second-order cone.
     for k in 0..=n {
-        push(row, np + k, -1.0, &mut trow);
+        a_t.push((row, np + k, -1.0));
         b.push(0.0);
         for d in 0..2 {
             let mut bk = 0.0;
             if k < n {
-                push(row + 1 + d, 2 * k + d, -1.0, &mut trow);
+                a_t.push((row + 1 + d, 2 * k + d, -1.0));
             } else {
                 bk += inst.end[d];
             }
             if k > 0 {
-                push(row + 1 + d, 2 * (k - 1) + d, 1.0, &mut trow);
+                a_t.push((row + 1 + d, 2 * (k - 1) + d, 1.0));
             } else {
                 bk -= inst.start[d];
             }
@@ -1119,8 +1110,8 @@ fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
                 let m = [[cs / axes[0], sn / axes[0]], [-sn / axes[1], cs / axes[1]]];
                 b.push(1.0);
                 for (d, md) in m.iter().enumerate() {
-                    push(row + 1 + d, 2 * i, -md[0], &mut trow);
-                    push(row + 1 + d, 2 * i + 1, -md[1], &mut trow);
+                    a_t.push((row + 1 + d, 2 * i, -md[0]));
+                    a_t.push((row + 1 + d, 2 * i + 1, -md[1]));
                     b.push(-(md[0] * center[0] + md[1] * center[1]));
                 }
                 cones.push(SupportedConeT::SecondOrderConeT(3));
@@ -1134,9 +1125,9 @@ fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
     let nb = 4 * boxes.len();
     for (i, lo, hi) in boxes {
         for d in 0..2 {
-            push(row, 2 * i + d, 1.0, &mut trow);
+            a_t.push((row, 2 * i + d, 1.0));
             b.push(hi[d]);
-            push(row + 1, 2 * i + d, -1.0, &mut trow);
+            a_t.push((row + 1, 2 * i + d, -1.0));
             b.push(-lo[d]);
             row += 2;
         }
@@ -1144,11 +1135,13 @@ fn exact_waypoints(inst: &Instance, order: &[usize]) -> Option<Vec<P>> {
     if nb > 0 {
         cones.push(SupportedConeT::NonnegativeConeT(nb));
     }
+    let trow: Vec<usize> = a_t.iter().map(|t| t.0).collect();
+    let tcol: Vec<usize> = a_t.iter().map(|t| t.1).collect();
     let asm = crate::sparse::assemble(row, np + nt, &trow, &tcol);
     let mut a: CscMatrix<f64> = asm.mat;
     a.nzval.iter_mut().for_each(|v| *v = 0.0);
-    for (k, &sl) in asm.slot.iter().enumerate() {
-        a.nzval[sl] += tval[k];
+    for (&(_, _, v), &sl) in a_t.iter().zip(&asm.slot) {
+        a.nzval[sl] += v;
     }
     let p = CscMatrix::new(np + nt, np + nt, vec![0; np + nt + 1], vec![], vec![]);
     let mut q = vec![0.0; np + nt];
