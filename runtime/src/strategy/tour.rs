@@ -154,6 +154,94 @@ fn disk_boundary(a: P, b: P) -> Option<P> {
     Some(u)
 }
 
+/// Centre and radius of a circular city.
+fn circle(g: &Geometry) -> Option<(P, f64)> {
+    match g {
+        Geometry::Ellipse { center, axes, .. }
+            if axes[0] > 0.0 && (axes[0] - axes[1]).abs() <= 1e-12 * axes[0] =>
+        {
+            Some((*center, axes[0]))
+        }
+        _ => None,
+    }
+}
+
+/// The point of the intersection of `disks` minimising `|a − q| + |q − b|`
+/// (None if the intersection is empty). The problem is convex: its
+/// minimiser is on the segment `ab` if that meets the intersection, else
+/// on the boundary, either inside one circle's arc (then it is that disk's
+/// own minimiser, [`best_point`]) or at a corner where two circles cross;
+/// the best feasible candidate of these is the minimiser. Corners are
+/// nudged into the lens of their two disks.
+fn common_point(disks: &[(P, f64)], a: P, b: P) -> Option<P> {
+    let inside = |q: P| disks.iter().all(|&(c, r)| dist(q, c) <= r * (1.0 + 1e-12));
+    // The part of the segment inside every disk: t in [t0, t1].
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let dd = d[0] * d[0] + d[1] * d[1];
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for &(c, r) in disks {
+        let f = [a[0] - c[0], a[1] - c[1]];
+        if dd <= 1e-300 {
+            if f[0] * f[0] + f[1] * f[1] > r * r {
+                t1 = -1.0;
+            }
+            continue;
+        }
+        // |f + t d|² ≤ r².
+        let hb = (f[0] * d[0] + f[1] * d[1]) / dd;
+        let disc = hb * hb - (f[0] * f[0] + f[1] * f[1] - r * r) / dd;
+        if disc < 0.0 {
+            t1 = -1.0;
+            break;
+        }
+        let s = disc.sqrt();
+        t0 = t0.max(-hb - s);
+        t1 = t1.min(-hb + s);
+    }
+    if t0 <= t1 {
+        let q = lerp(a, b, 0.5 * (t0 + t1));
+        if inside(q) {
+            return Some(q);
+        }
+    }
+    let mut best: Option<(f64, P)> = None;
+    let mut offer = |q: P| {
+        if inside(q) {
+            let v = via(a, q, b);
+            if best.is_none_or(|(bv, _)| v < bv) {
+                best = Some((v, q));
+            }
+        }
+    };
+    for &(c, r) in disks {
+        let g = Geometry::Ellipse {
+            center: c,
+            axes: [r, r],
+            angle: 0.0,
+        };
+        offer(best_point(&g, a, b));
+    }
+    for (i, &(c1, r1)) in disks.iter().enumerate() {
+        for &(c2, r2) in &disks[i + 1..] {
+            let e = dist(c1, c2);
+            if e <= 1e-300 || e > r1 + r2 || e < (r1 - r2).abs() {
+                continue;
+            }
+            // Distance from c1 along c1→c2 to the chord, and half chord.
+            let x = (e * e + r1 * r1 - r2 * r2) / (2.0 * e);
+            let h = (r1 * r1 - x * x).max(0.0).sqrt();
+            let u = [(c2[0] - c1[0]) / e, (c2[1] - c1[1]) / e];
+            let m = [c1[0] + x * u[0], c1[1] + x * u[1]];
+            let nudge = 1e-10 * r1.min(r2);
+            let hn = (h - nudge).max(0.0);
+            for sg in [-1.0, 1.0] {
+                offer([m[0] - sg * hn * u[1], m[1] + sg * hn * u[0]]);
+            }
+        }
+    }
+    best.map(|(_, q)| q)
+}
+
 /// Convex polygon vertices of a box or polygon, counter-clockwise.
 fn ccw_vertices(g: &Geometry) -> Vec<P> {
     let mut v = match g {
@@ -620,6 +708,57 @@ impl<'a> State<'a> {
         }
     }
 
+    /// [`solve_at`](State::solve_at), then, if the waypoint at `p` did not
+    /// move and coincides with a neighbour's, [`solve_run`](State::solve_run)
+    /// on its run of coincident waypoints. Returns how far the waypoints
+    /// moved and the positions of the run's ends (`p`, `p` without one).
+    fn update(&mut self, p: usize) -> (f64, usize, usize) {
+        let moved = self.solve_at(p);
+        if moved > 0.0 {
+            return (moved, p, p);
+        }
+        self.solve_run(p).unwrap_or((0.0, p, p))
+    }
+
+    /// Moves the maximal run `lo..=hi` (at least two) of consecutive visits
+    /// around `p` whose waypoints coincide, all disks, together to the best
+    /// common point of their intersection ([`common_point`]). Single
+    /// updates cannot leave such a point: each member's waypoint is held by
+    /// its neighbours at the same spot, which overestimates the order's
+    /// length in heavy overlap. None when there is no such run or the run
+    /// does not get shorter.
+    fn solve_run(&mut self, p: usize) -> Option<(f64, usize, usize)> {
+        if !self.inst.obstacles.is_empty() {
+            return None;
+        }
+        let w = self.wp[p];
+        let tol = 1e-12 * (1.0 + w[0].abs().max(w[1].abs()));
+        let same = |q: usize| dist(self.wp[q], w) <= tol;
+        let mut lo = p;
+        while lo > 0 && same(lo - 1) {
+            lo -= 1;
+        }
+        let mut hi = p;
+        while hi + 1 < self.wp.len() && same(hi + 1) {
+            hi += 1;
+        }
+        if lo == hi {
+            return None;
+        }
+        let disks: Option<Vec<(P, f64)>> = self.seq[lo..=hi]
+            .iter()
+            .map(|&c| circle(&self.inst.cities[c]))
+            .collect();
+        let (a, b) = (self.pt(lo as isize - 1), self.pt(hi as isize + 1));
+        let q = common_point(&disks?, a, b)?;
+        if via(a, q, b) < via(a, w, b) - tol {
+            self.wp[lo..=hi].iter_mut().for_each(|x| *x = q);
+            Some((dist(q, w), lo, hi))
+        } else {
+            None
+        }
+    }
+
     /// Coordinate updates spreading from `start` positions while waypoints
     /// move by more than `tol`.
     fn reopt_local(&mut self, start: &[usize]) {
@@ -643,8 +782,9 @@ impl<'a> State<'a> {
             if budget == 0 {
                 break;
             }
-            if self.solve_at(p) > tol {
-                for q in [p.wrapping_sub(1), p + 1] {
+            let (moved, lo, hi) = self.update(p);
+            if moved > tol {
+                for q in [lo.wrapping_sub(1), hi + 1] {
                     if q < n && !queued[q] {
                         queued[q] = true;
                         queue.push_back(q);
@@ -681,11 +821,11 @@ impl<'a> State<'a> {
         for sweep in 0..5000 {
             if sweep % 2 == 0 {
                 for p in 0..n {
-                    self.solve_at(p);
+                    self.update(p);
                 }
             } else {
                 for p in (0..n).rev() {
-                    self.solve_at(p);
+                    self.update(p);
                 }
             }
             let now = self.length();
@@ -1444,10 +1584,13 @@ impl<'a> Fast<'a> {
                 continue;
             }
             budget -= 1;
-            if self.s.solve_at(p) > self.tol {
-                let c = self.s.seq[p];
-                self.push(c);
-                for q in [p.wrapping_sub(1), p + 1] {
+            let (moved, lo, hi) = self.s.update(p);
+            if moved > self.tol {
+                for k in lo..=hi {
+                    let c = self.s.seq[k];
+                    self.push(c);
+                }
+                for q in [lo.wrapping_sub(1), hi + 1] {
                     if q < n && !self.rqueued[q] {
                         self.rqueued[q] = true;
                         self.rq.push_back(q);
@@ -2515,6 +2658,110 @@ mod tests {
             assert!(f >= sampled - 1e-6, "{a:?} {b:?}: {f} << sampled {sampled}");
         }
         assert!(checked > 100, "{checked}");
+    }
+
+    #[test]
+    fn common_point_matches_brute_force_over_disk_intersections() {
+        // Lenses and triple intersections, with the segment ab missing or
+        // crossing them, and a = b.
+        let cases: [(&[(P, f64)], P, P); 6] = [
+            (
+                &[([0.0, 0.0], 1.0), ([1.2, 0.0], 1.0)],
+                [0.6, 3.0],
+                [5.0, 2.0],
+            ),
+            (
+                &[([0.0, 0.0], 1.0), ([1.2, 0.0], 1.0)],
+                [0.6, 3.0],
+                [0.6, -3.0],
+            ),
+            (
+                &[([0.0, 0.0], 1.0), ([1.5, 0.3], 0.8)],
+                [-2.0, 2.0],
+                [-2.5, 1.0],
+            ),
+            (
+                &[([0.0, 0.0], 1.0), ([1.0, 0.0], 1.0), ([0.5, 0.8], 0.9)],
+                [3.0, -2.0],
+                [4.0, -1.0],
+            ),
+            (
+                &[([0.0, 0.0], 2.0), ([0.5, 0.0], 0.5)],
+                [3.0, 3.0],
+                [3.0, 3.0],
+            ),
+            (
+                &[([0.0, 0.0], 1.0), ([0.3, 0.1], 2.0)],
+                [-3.0, 0.5],
+                [0.0, 4.0],
+            ),
+        ];
+        for (disks, a, b) in cases {
+            let q = common_point(disks, a, b).expect("non-empty intersection");
+            for &(c, r) in disks {
+                assert!(dist(q, c) <= r * (1.0 + 1e-12), "{q:?} outside {c:?} {r}");
+            }
+            let m = 1500;
+            let mut best = f64::INFINITY;
+            for i in 0..=m {
+                for j in 0..=m {
+                    let p = [
+                        -2.0 + 4.0 * i as f64 / m as f64,
+                        -2.0 + 4.0 * j as f64 / m as f64,
+                    ];
+                    if disks.iter().all(|&(c, r)| dist(p, c) <= r) {
+                        best = best.min(via(a, p, b));
+                    }
+                }
+            }
+            let got = via(a, q, b);
+            assert!(got <= best + 1e-12, "{got} > brute {best}");
+            assert!(got >= best - 6e-3, "{got} far below brute {best}");
+        }
+        assert!(common_point(
+            &[([0.0, 0.0], 1.0), ([3.0, 0.0], 1.0)],
+            [0.0, 2.0],
+            [3.0, 2.0]
+        )
+        .is_none());
+    }
+
+    #[test]
+    fn coordinate_descent_moves_runs_of_coincident_waypoints_together() {
+        // Three overlapping disks visited in a row from a depot far to the
+        // left: started at a common point on the far side, single updates
+        // are stuck there (each waypoint is held by its neighbours); the
+        // run update reaches the cone program's optimum.
+        let d = |c: P, r: f64| Geometry::Ellipse {
+            center: c,
+            axes: [r, r],
+            angle: 0.0,
+        };
+        let cities = vec![
+            d([10.0, 0.0], 1.5),
+            d([11.0, 0.5], 1.5),
+            d([10.5, -0.8], 1.5),
+        ];
+        let inst = Instance::new([0.0, 0.0], [0.0, 1.0], cities);
+        let exact = optimize_waypoints(&inst, &[0, 1, 2]).length;
+        let mut s = State::new(&inst, vec![0, 1, 2]);
+        let far = [11.2, 0.0];
+        for &(c, r) in &[([10.0, 0.0], 1.5), ([11.0, 0.5], 1.5), ([10.5, -0.8], 1.5)] {
+            assert!(dist(far, c) < r);
+        }
+        s.wp = vec![far; 3];
+        let stuck = s.length();
+        for p in 0..3 {
+            assert_eq!(s.solve_at(p), 0.0, "single update at {p} moved");
+        }
+        s.reopt_full();
+        assert!(stuck - exact > 1.0, "{stuck} vs {exact}");
+        // (The cone program is solved to ~1e-8.)
+        assert!(
+            (s.length() - exact).abs() < 1e-8 * exact,
+            "{} vs {exact}",
+            s.length()
+        );
     }
 
     #[test]
