@@ -1357,12 +1357,13 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 /// centre-based [`order::best_order`]; its indices are cities, `0..n`):
 /// 2-opt / or-opt with waypoint re-optimisation to a local optimum, then an
 /// iterated local search of `opts.kicks` rounds (`KICKS_PER_ROUND` cheap
-/// kicks per round and per `CITIES_PER_KICK` cities), keeping
-/// improvements.
+/// kicks per round and per `CITIES_PER_KICK` cities), returning the best
+/// tour met.
 ///
 /// * Moves are drawn from candidate lists (the `NEIGHBOURS` cities
 ///   nearest by the gap between their circumscribed balls, merged with the
-///   `NEIGHBOURS` nearest by current waypoint, rebuilt every
+///   `NEIGHBOURS` nearest by current waypoint and the `TURN_NEIGHBOURS`
+///   nearest cities whose waypoints turn the tour, rebuilt every
 ///   `REBUILD_EVERY` kicks) and processed from a queue of cities whose
 ///   surroundings changed (don't-look bits).
 /// * A 2-opt move is evaluated with the waypoints frozen; when the frozen
@@ -1373,11 +1374,15 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 ///   single moved visit's waypoint re-optimised for the new gap.
 /// * After a move only the waypoints near the change are re-optimised,
 ///   spreading while they move (at most `REOPT_BUDGET` updates); every
-///   accepted move shortens the exact length. The final tour gets the full
-///   cyclic coordinate descent.
+///   accepted move shortens the exact length. A run of consecutive
+///   waypoints at one point (an overlap of disks) moves as one
+///   ([`State::solve_run`]). The final tour gets the order's exact
+///   waypoints and the full cyclic coordinate descent.
 /// * Kicks: a double bridge `A B C D → A C B D` with short segments `B`,
 ///   `C` at a random place, followed by the local search from the cities
-///   at the new legs only; kept when the tour gets shorter, else undone.
+///   at the new legs only; kept when the tour gets shorter or longer by
+///   less than a random fraction of `WORSE_ACCEPT`, else undone; back to
+///   the best tour after `STALE_KICKS` kicks without a new best.
 pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
     let t0 = Instant::now();
     let deadline = t0 + opts.time_limit;
@@ -1420,6 +1425,25 @@ const TWO_OPT_SWEEPS: usize = 2;
 /// Coordinate updates of one local waypoint re-optimisation in
 /// [`search`] (the rest is left to the next moves and the final sweeps).
 const REOPT_BUDGET: usize = 50;
+
+/// Candidates of [`search`] among the cities whose waypoints turn the
+/// tour, nearest by waypoint. In dense clusters (CETSP team3_300: 300
+/// disks of radius 7, ~45 turning points) every centre- or
+/// waypoint-nearest candidate lies in the city's own cluster, so 2-opt
+/// never considered reconnecting to the next cluster.
+const TURN_NEIGHBOURS: usize = 10;
+
+/// The iterated local search also accepts a kick that lengthens the
+/// current tour by less than a uniformly drawn fraction of this, and
+/// returns to the best tour after [`STALE_KICKS`] kicks without a new
+/// best. With [`TURN_NEIGHBOURS`], mean gap over 4 seeds at a 6 s cap
+/// against strict descent without them: team2 2.51% → 1.77%, team3
+/// 5.40% → 3.88%, team4 3.29% → 1.95%, team5 2.07% → 0.96%, team6 0.97%
+/// → 0.17% (team1 0% both). A fraction of 0.1% or 1% did worse.
+const WORSE_ACCEPT: f64 = 0.003;
+
+/// See [`WORSE_ACCEPT`].
+const STALE_KICKS: usize = 1000;
 
 /// Kicks of [`search`] between rebuilds of the waypoint-based candidate
 /// lists.
@@ -1516,6 +1540,14 @@ impl<'a> Fast<'a> {
         if k == 0 {
             return;
         }
+        let tol = 1e-9 * (1.0 + self.s.length());
+        let turning: Vec<usize> = (0..n)
+            .filter(|&p| {
+                let (x, y) = (self.s.pt(p as isize - 1), self.s.pt(p as isize + 1));
+                via(x, self.s.wp[p], y) - dist(x, y) > tol
+            })
+            .map(|p| self.s.seq[p])
+            .collect();
         for (a, base) in self.base.iter().enumerate() {
             let wa = self.s.wp[self.pos[a]];
             let mut v: Vec<(f64, usize)> = (0..n)
@@ -1532,6 +1564,24 @@ impl<'a> Fast<'a> {
             for (_, b) in v {
                 if !list.contains(&b) {
                     list.push(b);
+                }
+            }
+            if !turning.is_empty() {
+                let mut t: Vec<(f64, usize)> = turning
+                    .iter()
+                    .filter(|&&b| b != a)
+                    .map(|&b| (dist(wa, self.s.wp[self.pos[b]]), b))
+                    .collect();
+                let kk = TURN_NEIGHBOURS.min(t.len());
+                if kk > 0 && kk < t.len() {
+                    t.select_nth_unstable_by(kk - 1, cmp);
+                    t.truncate(kk);
+                }
+                t.sort_by(cmp);
+                for (_, b) in t {
+                    if !list.contains(&b) {
+                        list.push(b);
+                    }
                 }
             }
             self.nbr[a] = list;
@@ -1911,7 +1961,7 @@ impl<'a> Fast<'a> {
     }
 
     /// `rounds` kicks, each followed by the local search from the queued
-    /// cities; improvements kept, the rest undone.
+    /// cities; accepted as described at [`search`], the best tour kept.
     fn ils(&mut self, rounds: usize, seed: u64, deadline: Instant) {
         if self.n() < 3 {
             return;
@@ -1922,6 +1972,10 @@ impl<'a> Fast<'a> {
         let mut cur_len = self.s.length();
         let mut seq = self.s.seq.clone();
         let mut wp = self.s.wp.clone();
+        let mut best_len = cur_len;
+        let mut best_seq = seq.clone();
+        let mut best_wp = wp.clone();
+        let mut since = 0usize;
         for it in 0..rounds {
             if Instant::now() > deadline {
                 break;
@@ -1932,7 +1986,26 @@ impl<'a> Fast<'a> {
             self.kick(&mut rng);
             self.local_search(deadline);
             let l = self.s.length();
-            if l < cur_len - self.eps {
+            if l < best_len - self.eps {
+                best_len = l;
+                best_seq.copy_from_slice(&self.s.seq);
+                best_wp.copy_from_slice(&self.s.wp);
+                since = 0;
+            } else {
+                since += 1;
+            }
+            if since >= STALE_KICKS {
+                since = 0;
+                cur_len = best_len;
+                seq.copy_from_slice(&best_seq);
+                wp.copy_from_slice(&best_wp);
+                self.s.seq.copy_from_slice(&seq);
+                self.s.wp.copy_from_slice(&wp);
+                let n = self.n();
+                self.refresh_pos(0, n - 1);
+            } else if l < cur_len - self.eps
+                || l < cur_len * (1.0 + WORSE_ACCEPT * rng.below(1000) as f64 / 1000.0)
+            {
                 cur_len = l;
                 seq.copy_from_slice(&self.s.seq);
                 wp.copy_from_slice(&self.s.wp);
@@ -1942,6 +2015,12 @@ impl<'a> Fast<'a> {
                 let n = self.n();
                 self.refresh_pos(0, n - 1);
             }
+        }
+        if best_len < self.s.length() {
+            self.s.seq.copy_from_slice(&best_seq);
+            self.s.wp.copy_from_slice(&best_wp);
+            let n = self.n();
+            self.refresh_pos(0, n - 1);
         }
     }
 }
