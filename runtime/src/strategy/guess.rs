@@ -581,9 +581,11 @@ pub fn seed_with_order(
         SearchOptions::default()
     };
     // Big instances need longer searches (bubbles4, 184 disks: 912.9 after
-    // 1 s, 847.8 after 8 s, 815.6 after 20 s): 1 s plus 10 ms per city.
+    // 1 s, 847.8 after 8 s, 815.6 after 20 s; team3_300, mean of 4 seeds:
+    // 2.87% above the best known after 4 s, 2.74% after 8 s; team4_400
+    // 2.39%, 1.72%): 1 s plus 20 ms per city.
     let opts = SearchOptions {
-        time_limit: opts.time_limit + std::time::Duration::from_millis(10 * n as u64),
+        time_limit: opts.time_limit + std::time::Duration::from_millis(20 * n as u64),
         ..opts
     };
     let tr = match order {

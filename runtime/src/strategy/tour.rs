@@ -1379,10 +1379,14 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 ///   ([`State::solve_run`]). The final tour gets the order's exact
 ///   waypoints and the full cyclic coordinate descent.
 /// * Kicks: a double bridge `A B C D → A C B D` with short segments `B`,
-///   `C` at a random place, followed by the local search from the cities
-///   at the new legs only; kept when the tour gets shorter or longer by
+///   `C` at a random place or (half the kicks) cut right after turning
+///   points with 1 to `TURN_KICK` turns each, followed by the local search
+///   from the cities at the new legs only; kept when the tour gets shorter or longer by
 ///   less than a random fraction of `WORSE_ACCEPT`, else undone; back to
 ///   the best tour after `STALE_KICKS` kicks without a new best.
+/// * `ILS_CHAINS` such searches (seeds `opts.seed + k`) run on their own
+///   threads from the same local optimum; the shortest tour is returned.
+///   Deterministic unless the time limit cuts a chain short.
 pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
     let t0 = Instant::now();
     let deadline = t0 + opts.time_limit;
@@ -1403,11 +1407,60 @@ pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
         .kicks
         .saturating_mul(KICKS_PER_ROUND)
         .saturating_mul((inst.len() / CITIES_PER_KICK).max(1));
-    f.ils(rounds, opts.seed, deadline);
-    let mut s = f.s;
+    let chains = std::thread::available_parallelism()
+        .map_or(1, |w| w.get())
+        .min(ILS_CHAINS);
+    let mut s = if chains < 2 || inst.len() < PARALLEL_MIN {
+        f.ils(rounds, opts.seed, deadline);
+        f.s
+    } else {
+        // Independent chains from the same local optimum on their own
+        // threads, the shortest kept (ties to the first).
+        let start = f.s.clone();
+        std::thread::scope(|sc| {
+            let others: Vec<_> = (1..chains)
+                .map(|w| {
+                    let st = start.clone();
+                    sc.spawn(move || {
+                        let mut g = Fast::new(st);
+                        g.ils(rounds, opts.seed.wrapping_add(w as u64), deadline);
+                        g.s
+                    })
+                })
+                .collect();
+            f.ils(rounds, opts.seed, deadline);
+            let mut best = f.s;
+            for h in others {
+                if let Ok(st) = h.join() {
+                    if st.length() < best.length() - best.eps() {
+                        best = st;
+                    }
+                }
+            }
+            best
+        })
+    };
     s.reopt_exact();
     s.tour()
 }
+
+/// Parallel chains of the iterated local search of [`search`] (at most
+/// one per available core). Mean gap over 4 seeds, 4 s cap, with the
+/// turning-point kicks: one chain team2 1.66%, team3 3.21%, team4 2.49%,
+/// team5 1.02%; two chains 0.58%, 2.87%, 2.39%, 0.68%.
+const ILS_CHAINS: usize = 2;
+
+/// Fewest cities for which [`search`] runs parallel chains.
+const PARALLEL_MIN: usize = 20;
+
+/// Longest segment, in turning points, of a turning-point kick of
+/// [`search`]. A random segment of up to `KICK_SEGMENT` positions mostly
+/// reorders visits riding on one leg when most of them do (heavy
+/// overlap), which the local search undoes. Mean gap over 4 seeds, 4 s
+/// cap, against random kicks only: team2 2.27% → 1.66%, team3 4.54% →
+/// 3.21%, team4 2.18% → 2.49%, team5 2.02% → 1.02% (all kicks at turning
+/// points: 2.27%, 3.12%, 3.19%, 1.63%).
+const TURN_KICK: usize = 3;
 
 /// Candidate-list length of [`search`].
 const NEIGHBOURS: usize = 10;
@@ -1540,14 +1593,7 @@ impl<'a> Fast<'a> {
         if k == 0 {
             return;
         }
-        let tol = 1e-9 * (1.0 + self.s.length());
-        let turning: Vec<usize> = (0..n)
-            .filter(|&p| {
-                let (x, y) = (self.s.pt(p as isize - 1), self.s.pt(p as isize + 1));
-                via(x, self.s.wp[p], y) - dist(x, y) > tol
-            })
-            .map(|p| self.s.seq[p])
-            .collect();
+        let turning: Vec<usize> = self.turning().iter().map(|&p| self.s.seq[p]).collect();
         for (a, base) in self.base.iter().enumerate() {
             let wa = self.s.wp[self.pos[a]];
             let mut v: Vec<(f64, usize)> = (0..n)
@@ -1586,6 +1632,18 @@ impl<'a> Fast<'a> {
             }
             self.nbr[a] = list;
         }
+    }
+
+    /// The positions whose waypoints turn the tour (taking one out alone
+    /// would shorten it); the others ride on a leg.
+    fn turning(&self) -> Vec<usize> {
+        let tol = 1e-9 * (1.0 + self.s.length());
+        (0..self.n())
+            .filter(|&p| {
+                let (x, y) = (self.s.pt(p as isize - 1), self.s.pt(p as isize + 1));
+                via(x, self.s.wp[p], y) - dist(x, y) > tol
+            })
+            .collect()
     }
 
     fn push(&mut self, c: usize) {
@@ -1944,11 +2002,32 @@ impl<'a> Fast<'a> {
             self.apply_two_opt(i as isize - 1, j as isize, &[]);
             return;
         }
-        let lmax = (n / 3).clamp(1, KICK_SEGMENT);
-        let l1 = 1 + rng.below(lmax);
-        let l2 = 1 + rng.below(lmax);
-        let c0 = rng.below(n - l1 - l2 + 1);
-        let c2 = c0 + l1 + l2;
+        // Half the kicks cut right after turning points (segments of 1 to
+        // `TURN_KICK` turns), half at random positions.
+        let turning = if rng.below(2) == 0 {
+            self.turning()
+        } else {
+            Vec::new()
+        };
+        let cuts = (turning.len() >= 4)
+            .then(|| {
+                let t = turning.len();
+                let a = rng.below(t);
+                let b = (a + 1 + rng.below(TURN_KICK)).min(t - 1);
+                let c = (b + 1 + rng.below(TURN_KICK)).min(t - 1);
+                [turning[a] + 1, turning[b] + 1, turning[c] + 1]
+            })
+            .filter(|c| c[0] < c[1] && c[1] < c[2]);
+        let (c0, l1, l2, c2) = match cuts {
+            Some([x, y, z]) => (x, y - x, z - y, z),
+            None => {
+                let lmax = (n / 3).clamp(1, KICK_SEGMENT);
+                let l1 = 1 + rng.below(lmax);
+                let l2 = 1 + rng.below(lmax);
+                let c0 = rng.below(n - l1 - l2 + 1);
+                (c0, l1, l2, c0 + l1 + l2)
+            }
+        };
         self.s.seq[c0..c2].rotate_left(l1);
         self.s.wp[c0..c2].rotate_left(l1);
         self.refresh_pos(c0, c2 - 1);
