@@ -1450,7 +1450,12 @@ pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
 /// team5 1.02%; two chains 0.58%, 2.87%, 2.39%, 0.68%.
 const ILS_CHAINS: usize = 2;
 
-/// Fewest cities for which [`search`] runs parallel chains.
+/// Fewest cities for which [`search`] runs parallel chains and accepts
+/// worse kicks ([`WORSE_ACCEPT`]; measured on 100–500 cities). Smaller
+/// searches keep strict descent: their local search is near-exhaustive,
+/// and a closed tour's two directions tie in length, so exploring only
+/// changed which direction came first — on the time-windowed catalog
+/// model dynamic_tsp the other direction is 4% slower (25.58 vs 24.48).
 const PARALLEL_MIN: usize = 20;
 
 /// Longest segment, in turning points, of a turning-point kick of
@@ -2055,6 +2060,11 @@ impl<'a> Fast<'a> {
         let mut best_seq = seq.clone();
         let mut best_wp = wp.clone();
         let mut since = 0usize;
+        let worse = if self.n() >= PARALLEL_MIN {
+            WORSE_ACCEPT
+        } else {
+            0.0
+        };
         for it in 0..rounds {
             if Instant::now() > deadline {
                 break;
@@ -2083,7 +2093,7 @@ impl<'a> Fast<'a> {
                 let n = self.n();
                 self.refresh_pos(0, n - 1);
             } else if l < cur_len - self.eps
-                || l < cur_len * (1.0 + WORSE_ACCEPT * rng.below(1000) as f64 / 1000.0)
+                || (worse > 0.0 && l < cur_len * (1.0 + worse * rng.below(1000) as f64 / 1000.0))
             {
                 cur_len = l;
                 seq.copy_from_slice(&self.s.seq);
