@@ -2933,6 +2933,56 @@ mod tests {
     }
 
     #[test]
+    fn turning_points_are_the_waypoints_the_tour_bends_at() {
+        // Depot (0,0) → (10,0) → (10,10) → back: a triangle. Disks on its
+        // legs ride along; the three far disks' waypoints are the corners.
+        let d = |c: P, r: f64| Geometry::Ellipse {
+            center: c,
+            axes: [r, r],
+            angle: 0.0,
+        };
+        let cities = vec![
+            d([5.0, 0.5], 1.0),   // rides on the first leg
+            d([11.0, 0.0], 1.0),  // corner (10, 0)
+            d([10.5, 5.0], 1.0),  // rides on the second leg
+            d([10.0, 11.0], 1.0), // corner (10, 10)
+            d([5.0, 5.5], 1.0),   // rides on the way back
+        ];
+        let inst = Instance::new([0.0, 0.0], [0.0, 0.0], cities);
+        let mut s = State::new(&inst, vec![0, 1, 2, 3, 4]);
+        s.reopt_full();
+        let f = Fast::new(s);
+        assert_eq!(f.turning(), vec![1, 3]);
+        // A zigzag of 10 corners with a rider between each pair: kicks (at
+        // turning points or at random) keep a permutation, the position
+        // table and every waypoint in its city.
+        let mut cities = Vec::new();
+        for i in 0..10 {
+            let corner = [3.0 * i as f64, 5.0 * (i % 2) as f64];
+            cities.push(d(corner, 0.5));
+            let next = [3.0 * (i + 1) as f64, 5.0 * ((i + 1) % 2) as f64];
+            cities.push(d(lerp(corner, next, 0.5), 0.5));
+        }
+        let n = cities.len();
+        let inst = Instance::new([0.0, -3.0], [30.0, -3.0], cities);
+        let mut s = State::new(&inst, (0..n).collect());
+        s.reopt_full();
+        let mut f = Fast::new(s);
+        assert!(f.turning().len() >= 8, "{:?}", f.turning());
+        let mut rng = Rng(7);
+        for _ in 0..200 {
+            f.kick(&mut rng);
+            let mut seq = f.s.seq.clone();
+            seq.sort_unstable();
+            assert_eq!(seq, (0..n).collect::<Vec<_>>());
+            for (k, (&c, &w)) in f.s.seq.iter().zip(&f.s.wp).enumerate() {
+                assert!(order::phi(&inst.cities[c], w) <= 1e-12);
+                assert_eq!(f.pos[c], k);
+            }
+        }
+    }
+
+    #[test]
     fn exact_waypoints_reach_the_common_point_of_overlapping_cities() {
         // Every city contains (9, 0), the point of the smallest one nearest
         // the depot, so the closed tour's optimum is 2·9 = 18 whatever the
