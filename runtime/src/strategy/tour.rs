@@ -2832,7 +2832,8 @@ mod tests {
     fn common_point_matches_brute_force_over_disk_intersections() {
         // Lenses and triple intersections, with the segment ab missing or
         // crossing them, and a = b.
-        let cases: [(&[(P, f64)], P, P); 6] = [
+        type Case<'a> = (&'a [(P, f64)], P, P);
+        let cases: [Case; 6] = [
             (
                 &[([0.0, 0.0], 1.0), ([1.2, 0.0], 1.0)],
                 [0.6, 3.0],
