@@ -222,6 +222,20 @@ pub(crate) struct QpData<'a> {
     pub al_rho: f64,
 }
 
+/// clarabel iterations of one QP. An iterate that reaches it primal and
+/// dual feasible ([`QP_INEXACT_RES`]) is used as an inexact step (the
+/// line search judges it). Degenerate QPs (Goddard's singular arc) stall
+/// at a relative gap ~1e-7 with step lengths of 0.01–0.5 for hundreds of
+/// iterations, more the finer the mesh: Goddard trapezoidal N = 3000 took
+/// 21.1 s (11 SQP iterations) with a cap of 200, 14.9 s (14) with 60;
+/// N = 1000 3.7 s → 3.0 s (11 both); the validation set's iteration
+/// counts are unchanged; a cap of 25 broke N = 3000 (86 SQP iterations).
+const QP_MAX_ITER: u32 = 60;
+
+/// Largest primal and dual residual (clarabel's) of a QP iterate at
+/// [`QP_MAX_ITER`] accepted as an inexact step.
+const QP_INEXACT_RES: f64 = 1e-6;
+
 /// clarabel settings: defaults (static regularisation 1e-8 with iterative
 /// refinement) without presolve. A cheaper variant (regularisation 1e-10,
 /// no refinement: 2.6× less time per IPM iteration on Goddard QPs) was
@@ -232,7 +246,7 @@ fn settings() -> DefaultSettings<f64> {
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .max_iter(200)
+        .max_iter(QP_MAX_ITER)
         .build()
         .unwrap_or_default();
     s.presolve_enable = false;
@@ -534,10 +548,15 @@ impl Qp {
         }
         let _ = self.nslack;
         self.time += sol.solve_time;
-        Ok(QpOut {
-            status: sol.status,
-            iters,
-        })
+        let status = match sol.status {
+            SolverStatus::MaxIterations
+                if sol.r_prim <= QP_INEXACT_RES && sol.r_dual <= QP_INEXACT_RES =>
+            {
+                SolverStatus::AlmostSolved
+            }
+            s => s,
+        };
+        Ok(QpOut { status, iters })
     }
 }
 

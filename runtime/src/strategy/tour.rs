@@ -2730,6 +2730,14 @@ pub fn centre_order(inst: &Instance) -> Vec<usize> {
 mod tests {
     use super::*;
 
+    fn disk(center: P, r: f64) -> Geometry {
+        Geometry::Ellipse {
+            center,
+            axes: [r, r],
+            angle: 0.0,
+        }
+    }
+
     /// `min f` over a fine polar/box sample of the city (brute force).
     fn brute(g: &Geometry, a: P, b: P) -> f64 {
         let (lo, hi) = order::bbox(g);
@@ -2901,21 +2909,13 @@ mod tests {
         // left: started at a common point on the far side, single updates
         // are stuck there (each waypoint is held by its neighbours); the
         // run update reaches the cone program's optimum.
-        let d = |c: P, r: f64| Geometry::Ellipse {
-            center: c,
-            axes: [r, r],
-            angle: 0.0,
-        };
-        let cities = vec![
-            d([10.0, 0.0], 1.5),
-            d([11.0, 0.5], 1.5),
-            d([10.5, -0.8], 1.5),
-        ];
+        let spec = [([10.0, 0.0], 1.5), ([11.0, 0.5], 1.5), ([10.5, -0.8], 1.5)];
+        let cities = spec.iter().map(|&(c, r)| disk(c, r)).collect();
         let inst = Instance::new([0.0, 0.0], [0.0, 1.0], cities);
         let exact = optimize_waypoints(&inst, &[0, 1, 2]).length;
         let mut s = State::new(&inst, vec![0, 1, 2]);
         let far = [11.2, 0.0];
-        for &(c, r) in &[([10.0, 0.0], 1.5), ([11.0, 0.5], 1.5), ([10.5, -0.8], 1.5)] {
+        for &(c, r) in &spec {
             assert!(dist(far, c) < r);
         }
         s.wp = vec![far; 3];
@@ -2937,11 +2937,7 @@ mod tests {
     fn turning_points_are_the_waypoints_the_tour_bends_at() {
         // Depot (0,0) → (10,0) → (10,10) → back: a triangle. Disks on its
         // legs ride along; the three far disks' waypoints are the corners.
-        let d = |c: P, r: f64| Geometry::Ellipse {
-            center: c,
-            axes: [r, r],
-            angle: 0.0,
-        };
+        let d = disk;
         let cities = vec![
             d([5.0, 0.5], 1.0),   // rides on the first leg
             d([11.0, 0.0], 1.0),  // corner (10, 0)
@@ -2988,11 +2984,7 @@ mod tests {
         // Every city contains (9, 0), the point of the smallest one nearest
         // the depot, so the closed tour's optimum is 2·9 = 18 whatever the
         // order (a rotated ellipse and a box among them).
-        let d = |c: P, r: f64| Geometry::Ellipse {
-            center: c,
-            axes: [r, r],
-            angle: 0.0,
-        };
+        let d = disk;
         let cities = vec![
             d([10.0, 1.0], 2.0),
             d([10.0, 0.0], 1.0),
@@ -3039,11 +3031,7 @@ mod tests {
     fn waypoints_of_a_fixed_order_are_coordinatewise_optimal() {
         // Three unit disks on a line and one off it; the straight walk
         // through the line touches each disk.
-        let d = |c: P, r: f64| Geometry::Ellipse {
-            center: c,
-            axes: [r, r],
-            angle: 0.0,
-        };
+        let d = disk;
         let cities = vec![
             d([2.0, 0.5], 1.0),
             d([4.0, -0.5], 1.0),
