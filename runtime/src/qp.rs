@@ -227,7 +227,7 @@ pub(crate) struct QpData<'a> {
 /// line search judges it). Degenerate QPs (Goddard's singular arc) stall
 /// at a relative gap ~1e-7 with step lengths of 0.01–0.5 for hundreds of
 /// iterations, more the finer the mesh: Goddard trapezoidal N = 3000 took
-/// 21.1 s (11 SQP iterations) with a cap of 200, 14.9 s (14) with 60;
+/// 21.1 s (11 SQP iterations) with a cap of 200, 14.5 s (13) with 60;
 /// N = 1000 3.7 s → 3.0 s (11 both); the validation set's iteration
 /// counts are unchanged; a cap of 25 broke N = 3000 (86 SQP iterations).
 const QP_MAX_ITER: u32 = 60;
