@@ -190,7 +190,6 @@ pub(crate) struct Qp {
     /// Augmentation weight used by the last full solve.
     al_rho: f64,
     b: Vec<f64>,
-    nslack: usize,
     /// Primal step (length `n`).
     pub dx: Vec<f64>,
     /// Multipliers of the general constraints (length `m`).
@@ -399,7 +398,6 @@ impl Qp {
             al_rho: 0.0,
             q: vec![0.0; ntot],
             b: vec![0.0; mrows],
-            nslack,
             dx: vec![0.0; n],
             lam: vec![0.0; m],
             mu: vec![0.0; n],
@@ -546,7 +544,6 @@ impl Qp {
             }
             self.mu[j] = l;
         }
-        let _ = self.nslack;
         self.time += sol.solve_time;
         let status = match sol.status {
             SolverStatus::MaxIterations

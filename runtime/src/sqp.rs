@@ -836,13 +836,14 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // region. A prediction at round-off level says nothing either way.
         let ratio = (phi0 - phi_acc) / (a * pred).max(1e-300);
         let vague = pred <= 1e-8 * phi0.abs().max(1.0);
-        if vague {
-        } else if a < 1.0 {
-            delta = shrunk(delta, a * step_inf);
-        } else if ratio < TR_SHRINK_RATIO {
-            delta = shrunk(delta, 0.5 * step_inf);
-        } else if step_inf >= 0.99 * delta {
-            delta = (2.0 * delta).min(TR_MAX);
+        if !vague {
+            if a < 1.0 {
+                delta = shrunk(delta, a * step_inf);
+            } else if ratio < TR_SHRINK_RATIO {
+                delta = shrunk(delta, 0.5 * step_inf);
+            } else if step_inf >= 0.99 * delta {
+                delta = (2.0 * delta).min(TR_MAX);
+            }
         }
         if restoration {
             resto_steps += 1;

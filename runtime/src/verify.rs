@@ -266,9 +266,6 @@ fn golden_min(mut f: impl FnMut(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
     }
 }
 
-/// Inside intervals of `{ t : phi(t) <= 0 }` on the grid, exact to the
-/// bisection tolerance. `phi` is normalised, so a dip search is done in
-/// cells whose end values are both below `dip_below`.
 /// Whether `f`, positive at both ends of `[a, b]`, may reach 0 inside:
 /// the parabola through the ends and the midpoint (exact for a quadratic
 /// `f`, e.g. a disk's set function along a straight cell) dips below a
@@ -291,6 +288,9 @@ fn may_dip(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, fa: f64, fb: f64) -> b
     min < 0.25 * low
 }
 
+/// Inside intervals of `{ t : phi(t) <= 0 }` on the grid, exact to the
+/// bisection tolerance. `phi` is normalised, so a dip search is done in
+/// cells whose end values are both below `dip_below`.
 fn inside_intervals(
     mut phi: impl FnMut(f64) -> f64,
     grid: &[f64],

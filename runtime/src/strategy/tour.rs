@@ -1410,19 +1410,17 @@ pub fn search(inst: &Instance, init: &[usize], opts: &SearchOptions) -> Tour {
     let chains = std::thread::available_parallelism()
         .map_or(1, |w| w.get())
         .min(ILS_CHAINS);
-    let mut s = if chains < 2 || inst.len() < PARALLEL_MIN {
+    let mut s = if chains < 2 || inst.len() < LARGE_SEARCH {
         f.ils(rounds, opts.seed, deadline);
         f.s
     } else {
         // Independent chains from the same local optimum on their own
         // threads, the shortest kept (ties to the first).
-        let start = f.s.clone();
         std::thread::scope(|sc| {
             let others: Vec<_> = (1..chains)
                 .map(|w| {
-                    let st = start.clone();
+                    let mut g = f.clone();
                     sc.spawn(move || {
-                        let mut g = Fast::new(st);
                         g.ils(rounds, opts.seed.wrapping_add(w as u64), deadline);
                         g.s
                     })
@@ -1456,7 +1454,7 @@ const ILS_CHAINS: usize = 2;
 /// and a closed tour's two directions tie in length, so exploring only
 /// changed which direction came first — on the time-windowed catalog
 /// model dynamic_tsp the other direction is 4% slower (25.58 vs 24.48).
-const PARALLEL_MIN: usize = 20;
+const LARGE_SEARCH: usize = 20;
 
 /// Longest segment, in turning points, of a turning-point kick of
 /// [`search`]. A random segment of up to `KICK_SEGMENT` positions mostly
@@ -1543,6 +1541,7 @@ fn neighbours(inst: &Instance, k: usize) -> Vec<Vec<usize>> {
 
 /// The working state of [`search`]: the order, the waypoints, the position
 /// of every city, candidate lists and the queue of cities to look at.
+#[derive(Clone)]
 struct Fast<'a> {
     s: State<'a>,
     pos: Vec<usize>,
@@ -2060,7 +2059,7 @@ impl<'a> Fast<'a> {
         let mut best_seq = seq.clone();
         let mut best_wp = wp.clone();
         let mut since = 0usize;
-        let worse = if self.n() >= PARALLEL_MIN {
+        let worse = if self.n() >= LARGE_SEARCH {
             WORSE_ACCEPT
         } else {
             0.0
