@@ -65,7 +65,9 @@ pub mod verify;
 
 mod colloc;
 mod ipm;
+mod kkt;
 mod nlp;
+mod pdas;
 mod qp;
 #[cfg(test)]
 mod selftest;

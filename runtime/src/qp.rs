@@ -12,19 +12,22 @@
 // Index loops over several parallel arrays read best in numerical code.
 #![allow(clippy::needless_range_loop)]
 
+use std::time::Instant;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
+use crate::pdas::Pdas;
 use crate::sparse::assemble;
 
 /// Classification of constraint rows and variables into QP rows.
 pub(crate) struct QpRows {
     pub n: usize,
     pub m: usize,
-    eq: Vec<usize>,
-    fixed: Vec<usize>,
+    pub eq: Vec<usize>,
+    pub fixed: Vec<usize>,
     hi: Vec<usize>,
     lo: Vec<usize>,
     ub: Vec<usize>,
@@ -198,8 +201,16 @@ pub(crate) struct Qp {
     pub mu: Vec<f64>,
     /// Sum of the elastic slacks (0 for the plain QP).
     pub slack_sum: f64,
-    /// Total clarabel solve time in seconds.
+    /// Total QP solve time (both solvers) in seconds.
     pub time: f64,
+    /// The warm-started active-set solver (plain QP only), tried first.
+    pdas: Option<Pdas>,
+    /// clarabel's matrices are older than the last data (the active-set
+    /// solver took the last full solves).
+    stale: bool,
+    /// Solves taken by the active-set solver, and those it handed on to clarabel.
+    pub active_solves: usize,
+    pub fallbacks: usize,
 }
 
 pub(crate) struct QpData<'a> {
@@ -381,7 +392,16 @@ impl Qp {
         if mrows > rows.nzero() {
             cones.push(SupportedConeT::NonnegativeConeT(mrows - rows.nzero()));
         }
+        let pdas = if elastic {
+            None
+        } else {
+            Some(Pdas::new(&pmat, jac, rows)?)
+        };
         let mut qp = Qp {
+            pdas,
+            stale: false,
+            active_solves: 0,
+            fallbacks: 0,
             solver: {
                 let q0 = vec![0.0; ntot];
                 let b0 = vec![0.0; mrows];
@@ -467,57 +487,77 @@ impl Qp {
                 *qi = d.rho;
             }
             self.al_rho = if self.al.is_some() { d.al_rho } else { 0.0 };
-            match &mut self.al {
-                Some(al) => {
-                    let rho = self.al_rho;
-                    let nz = &mut al.mat.nzval;
-                    nz.iter_mut().for_each(|v| *v = 0.0);
-                    for (k, &s) in al.pslot.iter().enumerate() {
-                        nz[s] += d.p.nzval[k];
-                    }
-                    if rho > 0.0 {
-                        let jv = &d.jac.nzval;
-                        for &(a, b, s) in &al.pairs {
-                            nz[s] += rho * jv[a] * jv[b];
-                        }
-                        for &s in &al.fixslot {
-                            nz[s] += rho;
-                        }
-                    }
-                    self.solver
-                        .update_P(&al.mat.nzval)
-                        .map_err(|e| format!("clarabel update_P: {e}"))?;
+            if let Some(al) = &mut self.al {
+                let rho = self.al_rho;
+                let nz = &mut al.mat.nzval;
+                nz.iter_mut().for_each(|v| *v = 0.0);
+                for (k, &s) in al.pslot.iter().enumerate() {
+                    nz[s] += d.p.nzval[k];
                 }
-                None => self
-                    .solver
-                    .update_P(&d.p.nzval)
-                    .map_err(|e| format!("clarabel update_P: {e}"))?,
+                if rho > 0.0 {
+                    let jv = &d.jac.nzval;
+                    for &(a, b, s) in &al.pairs {
+                        nz[s] += rho * jv[a] * jv[b];
+                    }
+                    for &s in &al.fixslot {
+                        nz[s] += rho;
+                    }
+                }
             }
+            self.stale = true;
+            if let Some(pd) = &mut self.pdas {
+                pd.invalidate();
+            }
+        }
+        self.fill_b(d);
+        // q = q_base − ρ A_Eᵀ b_E (the augmentation's linear term).
+        self.q.copy_from_slice(&self.q_base);
+        if let (Some(al), true) = (&self.al, self.al_rho > 0.0) {
+            let rho = self.al_rho;
+            for (k, row) in al.eqrows.iter().enumerate() {
+                let bk = rho * self.b[k];
+                for &(j, p) in row {
+                    self.q[j] -= bk * d.jac.nzval[p];
+                }
+            }
+            let ne = self.rows.eq.len();
+            for (t, &j) in self.rows.fixed.iter().enumerate() {
+                self.q[j] -= rho * self.b[ne + t];
+            }
+        }
+        let pmat = match &self.al {
+            Some(al) => &al.mat,
+            None => d.p,
+        };
+        if let Some(pd) = self.pdas.as_mut().filter(|pd| pd.warm) {
+            let t0 = Instant::now();
+            let got = pd.solve(pmat, &self.q, d);
+            self.time += t0.elapsed().as_secs_f64();
+            if let Some(iters) = got {
+                self.dx.copy_from_slice(&pd.dx);
+                self.lam.copy_from_slice(&pd.lam);
+                self.mu.copy_from_slice(&pd.mu);
+                self.slack_sum = 0.0;
+                self.active_solves += 1;
+                return Ok(QpOut {
+                    status: SolverStatus::Solved,
+                    iters,
+                });
+            }
+            self.fallbacks += 1;
+        }
+        if self.stale {
+            self.solver
+                .update_P(&pmat.nzval)
+                .map_err(|e| format!("clarabel update_P: {e}"))?;
             self.solver
                 .update_A(&self.anz)
                 .map_err(|e| format!("clarabel update_A: {e}"))?;
+            self.stale = false;
         }
-        self.fill_b(d);
-        if !only_b || self.al_rho > 0.0 {
-            // q = q_base − ρ A_Eᵀ b_E (the augmentation's linear term).
-            self.q.copy_from_slice(&self.q_base);
-            if let (Some(al), true) = (&self.al, self.al_rho > 0.0) {
-                let rho = self.al_rho;
-                for (k, row) in al.eqrows.iter().enumerate() {
-                    let bk = rho * self.b[k];
-                    for &(j, p) in row {
-                        self.q[j] -= bk * d.jac.nzval[p];
-                    }
-                }
-                let ne = self.rows.eq.len();
-                for (t, &j) in self.rows.fixed.iter().enumerate() {
-                    self.q[j] -= rho * self.b[ne + t];
-                }
-            }
-            self.solver
-                .update_q(&self.q)
-                .map_err(|e| format!("clarabel update_q: {e}"))?;
-        }
+        self.solver
+            .update_q(&self.q)
+            .map_err(|e| format!("clarabel update_q: {e}"))?;
         self.solver
             .update_b(&self.b)
             .map_err(|e| format!("clarabel update_b: {e}"))?;
@@ -553,6 +593,11 @@ impl Qp {
             }
             s => s,
         };
+        if let Some(pd) = &mut self.pdas {
+            if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+                pd.seed(&self.lam, &self.mu);
+            }
+        }
         Ok(QpOut { status, iters })
     }
 }

@@ -884,13 +884,15 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     }
     if opts.verbose {
         eprintln!(
-            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s ({:.3} s in clarabel)",
+            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s ({:.3} s in QPs; {} active-set solves, {} handed to clarabel)",
             status,
             nlp.f_raw,
             iter,
             qp_total,
             start.elapsed().as_secs_f64(),
-            qp.time + eqp.as_ref().map_or(0.0, |e| e.time)
+            qp.time + eqp.as_ref().map_or(0.0, |e| e.time),
+            qp.active_solves,
+            qp.fallbacks
         );
     }
     Ok(build_solution(
