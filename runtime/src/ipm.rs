@@ -565,7 +565,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             rhs[n + i] = 0.0;
         }
         let zero = vec![0.0; n + m];
-        let rel = kkt.solve(rhs, sol, &zero, 2);
+        let rel = kkt.solve(rhs, sol, &zero, 2, 1);
         if !rel.is_finite() || rel > 1e-6 {
             return None;
         }
@@ -798,7 +798,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             if kkt.factor() != Fact::Correct {
                 return false;
             }
-            let rel = kkt.solve(&rhs, sol, &dcr, 3);
+            let rel = kkt.solve(&rhs, sol, &dcr, 3, 1);
             rel.is_finite() && rel <= 1e-6
         };
         let mut nf = 0usize;
@@ -975,7 +975,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
                                 0.0
                             };
                         }
-                        let rel = kkt.solve(&rhs, &mut sol, &dcr, 3);
+                        let rel = kkt.solve(&rhs, &mut sol, &dcr, 3, 1);
                         if !rel.is_finite() || rel > 1e-6 {
                             break;
                         }

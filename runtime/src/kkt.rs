@@ -276,13 +276,15 @@ impl Kkt {
     /// and return the relative residual `‖b − K₀x‖∞ / (1 + ‖b‖∞)`. When
     /// refinement does not get below 1e-8 (`K₀` nearly singular), the
     /// solution of the regularised `K` is kept instead (as IPOPT does with
-    /// its `δ_c`), and its residual against `K` is returned.
+    /// its `δ_c`), refined `fallback_refine` times against `K`, and its
+    /// residual against `K` is returned.
     pub(crate) fn solve(
         &mut self,
         b: &[f64],
         x: &mut [f64],
         dc_removed: &[f64],
         refine: usize,
+        fallback_refine: usize,
     ) -> f64 {
         x.copy_from_slice(b);
         self.solve_raw(x);
@@ -296,7 +298,7 @@ impl Kkt {
         }
         x.copy_from_slice(&x0);
         let zero = vec![0.0; self.n + self.m];
-        self.refine(b, x, &zero, 1)
+        self.refine(b, x, &zero, fallback_refine)
     }
 
     fn refine(&mut self, b: &[f64], x: &mut [f64], dc_removed: &[f64], refine: usize) -> f64 {

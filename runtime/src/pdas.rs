@@ -13,12 +13,25 @@
 //! is a KKT point of the QP; the factor's inertia shows the QP is strictly
 //! convex on that face.
 //!
+//! A solve whose held rows cannot all hold (more held rows than the free
+//! variables can satisfy: bang-bang controls with state bounds) goes back
+//! to the last consistent set with half of its changes, most violated
+//! first. A factor of the wrong inertia or an inaccurate solve is followed
+//! (the rule may still move the right way) but never accepted as converged.
+//!
 //! Between SQP iterations the active set settles, so started from the last
 //! QP's set one or two factorisations solve a subproblem that costs an
-//! interior-point QP 20–60. It is not globally convergent: a set that does
-//! not settle within [`PDAS_MAX_ITER`], a factor of the wrong inertia or an
-//! inaccurate solve gives `None`, and the caller solves the QP with clarabel
-//! instead (whose solution then seeds the next set).
+//! interior-point QP 20–60. It is not globally convergent, and degenerate
+//! QPs defeat it: a set that does not settle within [`PDAS_MAX_ITER`], or
+//! an over-determined set with no consistent one to go back to, gives
+//! `None`, and the caller solves the QP with clarabel instead (whose
+//! multipliers then seed the next set).
+//!
+//! Measured on the validation set (trapezoidal; QPs solved here / handed
+//! to clarabel): steering 6/0, brachistochrone 6/1, catalyst 21/12, glider
+//! 27/44 (SQP iterations 172 → 36: the exact QP solutions end its
+//! stalling), robot 7/18, Goddard 0/11 (singular arc: the first set is
+//! already over-determined), Bryson–Denham 0/3 (state-constrained arc).
 
 // Index loops over several parallel arrays read best in numerical code.
 #![allow(clippy::needless_range_loop)]
@@ -45,7 +58,7 @@ const PDAS_TOL: f64 = 1e-10;
 /// Static regularisation of the constraint block, removed by iterative
 /// refinement: a set whose held rows are inconsistent leaves a residual
 /// and is rejected.
-const DC: f64 = 1e-8;
+const DC: f64 = 1e-10;
 /// Proximal term on the free variables (kept: it makes a face with zero
 /// curvature, such as a control on a singular arc, strictly convex).
 const DW: f64 = 1e-8;
@@ -53,6 +66,19 @@ const DW: f64 = 1e-8;
 const REFINE: usize = 6;
 /// Largest relative residual of a KKT solve accepted.
 const SOLVE_TOL: f64 = 1e-8;
+
+/// Why a solve was handed on (counted in [`Pdas::fails`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Fail {
+    /// The face is not strictly convex (or the factor is singular).
+    Inertia,
+    /// The KKT solve's residual stayed above [`SOLVE_TOL`].
+    Inaccurate,
+    /// The held rows cannot all hold (an over-determined set).
+    Inconsistent,
+    /// The set still changed after [`PDAS_MAX_ITER`] iterations.
+    Unsettled,
+}
 
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub(crate) enum Act {
@@ -117,8 +143,12 @@ pub(crate) struct Pdas {
     var: Vec<Act>,
     /// Whether `row`/`var` hold a set to start from.
     pub warm: bool,
+    /// Solves handed on, by [`Fail`].
+    pub fails: [usize; 4],
     /// The factor in `kkt` is that of the current set and matrix values.
     factored: bool,
+    /// That factor has the inertia of a strictly convex face.
+    convex: bool,
     fixed: Vec<bool>,
     active: Vec<bool>,
     dxd: Vec<f64>,
@@ -196,7 +226,9 @@ impl Pdas {
             row: vec![Act::Free; m],
             var: vec![Act::Free; n],
             warm: false,
+            fails: [0; 4],
             factored: false,
+            convex: false,
             fixed: vec![false; n],
             active: vec![false; m],
             dxd: vec![0.0; n],
@@ -245,6 +277,11 @@ impl Pdas {
         let (n, m) = (self.n, self.m);
         let row0 = self.row.clone();
         let var0 = self.var.clone();
+        // The last consistent set with its rule changes (most violated
+        // first), and how many of them the current set applies.
+        type Changes = Vec<(usize, Act, f64)>;
+        let mut last_ok: Option<(Vec<Act>, Vec<Act>, Changes)> = None;
+        let mut applied = 0usize;
         for it in 0..PDAS_MAX_ITER {
             if !self.factored {
                 for j in 0..n {
@@ -267,9 +304,13 @@ impl Pdas {
                     &self.dyd,
                 );
                 let f = self.kkt.factor();
-                if f != Fact::Correct {
-                    break;
+                if f == Fact::Singular {
+                    return self.give_up(row0, var0, Fail::Inertia);
                 }
+                // A wrong inertia (or, below, an inaccurate solve or an
+                // inconsistent set) may still point the rule the right way;
+                // only a converged set must be free of all three.
+                self.convex = f == Fact::Correct;
                 self.factored = true;
             }
             // Right-hand side: the held variables' values moved across.
@@ -307,10 +348,13 @@ impl Pdas {
                     target - d.c[i] - self.jd[i]
                 };
             }
-            let rel = self.kkt.solve(&self.rhs, &mut self.sol, &self.dcr, REFINE);
-            if !rel.is_finite() || rel > SOLVE_TOL {
-                break;
+            let rel = self
+                .kkt
+                .solve(&self.rhs, &mut self.sol, &self.dcr, REFINE, REFINE);
+            if !rel.is_finite() {
+                return self.give_up(row0, var0, Fail::Inaccurate);
             }
+            let accurate = rel <= SOLVE_TOL;
             for j in 0..n {
                 self.dx[j] = if self.fixed[j] {
                     self.w[j]
@@ -332,61 +376,102 @@ impl Pdas {
                     0.0
                 };
             }
-            // KKT violation of the current set; converged when it is within
-            // the tolerance or the rule keeps the set.
+            // Converged when the set is consistent and the rule keeps it (or
+            // its violation is within the tolerance).
             self.jd.copy_from_slice(d.c);
             a_mul_add(d.jac, &self.dx, &mut self.jd);
-            let mut viol: f64 = 0.0;
-            let mut changed = false;
+            let mut consistent = true;
             for i in 0..m {
                 if self.active[i] {
-                    // Held rows must hold: dependent rows are fine (the
-                    // regularised multipliers are then the least-norm ones),
-                    // inconsistent ones leave `δ_c λ` here.
+                    // Held rows must hold; over-determined sets leave
+                    // `δ_c λ` here.
                     let target = if self.eq[i] || self.row[i] == Act::Lower {
                         d.con_lo[i]
                     } else {
                         d.con_hi[i]
                     };
-                    if (self.jd[i] - target).abs() > PDAS_TOL * (1.0 + target.abs()) {
-                        return self.give_up(row0, var0);
-                    }
+                    consistent &= (self.jd[i] - target).abs() <= PDAS_TOL * (1.0 + target.abs());
                 }
+            }
+            if !consistent {
+                // Back to the last consistent set with half of its changes
+                // (the most violated first): the rule had held more rows
+                // than the free variables can satisfy.
+                let Some((row_ok, var_ok, changes)) = &last_ok else {
+                    return self.give_up(row0, var0, Fail::Inconsistent);
+                };
+                if applied <= 1 {
+                    return self.give_up(row0, var0, Fail::Inconsistent);
+                }
+                applied /= 2;
+                self.row.copy_from_slice(row_ok);
+                self.var.copy_from_slice(var_ok);
+                for &(k, s, _) in &changes[..applied] {
+                    self.set(k, s);
+                }
+                self.factored = false;
+                continue;
+            }
+            let mut viol: f64 = 0.0;
+            let mut changes: Vec<(usize, Act, f64)> = Vec::new();
+            for i in 0..m {
                 if !self.eq[i] {
                     let (a, l) = (self.jd[i], self.lam[i]);
                     let (lo, hi) = (d.con_lo[i], d.con_hi[i]);
-                    viol = viol.max(violation(self.row[i], l, a, lo, hi));
-                    changed |= classify(l, a, lo, hi) != self.row[i];
+                    let v = violation(self.row[i], l, a, lo, hi);
+                    viol = viol.max(v);
+                    let s = classify(l, a, lo, hi);
+                    if s != self.row[i] {
+                        changes.push((i, s, v));
+                    }
                 }
             }
             for j in 0..n {
                 if !self.fix[j] && !self.pinned[j] {
                     let (a, u) = (d.z[j] + self.dx[j], self.mu[j]);
                     let (lo, hi) = (d.var_lo[j], d.var_hi[j]);
-                    viol = viol.max(violation(self.var[j], u, a, lo, hi));
-                    changed |= classify(u, a, lo, hi) != self.var[j];
+                    let v = violation(self.var[j], u, a, lo, hi);
+                    viol = viol.max(v);
+                    let s = classify(u, a, lo, hi);
+                    if s != self.var[j] {
+                        changes.push((m + j, s, v));
+                    }
                 }
             }
-            if !changed || viol <= PDAS_TOL {
+            if self.convex && accurate && (changes.is_empty() || viol <= PDAS_TOL) {
                 return Some(it + 1);
             }
-            for i in 0..m {
-                if !self.eq[i] {
-                    self.row[i] = classify(self.lam[i], self.jd[i], d.con_lo[i], d.con_hi[i]);
-                }
+            if changes.is_empty() {
+                let why = if self.convex {
+                    Fail::Inaccurate
+                } else {
+                    Fail::Inertia
+                };
+                return self.give_up(row0, var0, why);
             }
-            for j in 0..n {
-                if !self.fix[j] && !self.pinned[j] {
-                    let a = d.z[j] + self.dx[j];
-                    self.var[j] = classify(self.mu[j], a, d.var_lo[j], d.var_hi[j]);
-                }
+            changes.sort_by(|a, b| b.2.total_cmp(&a.2));
+            applied = changes.len();
+            let snapshot = (self.row.clone(), self.var.clone(), changes);
+            for &(k, s, _) in &snapshot.2 {
+                self.set(k, s);
             }
+            last_ok = Some(snapshot);
             self.factored = false;
         }
-        self.give_up(row0, var0)
+        self.give_up(row0, var0, Fail::Unsettled)
     }
 
-    fn give_up(&mut self, row0: Vec<Act>, var0: Vec<Act>) -> Option<usize> {
+    /// Put row `k < m` or variable `k − m` in set `s`.
+    fn set(&mut self, k: usize, s: Act) {
+        if k < self.m {
+            self.row[k] = s;
+        } else {
+            self.var[k - self.m] = s;
+        }
+    }
+
+    fn give_up(&mut self, row0: Vec<Act>, var0: Vec<Act>, why: Fail) -> Option<usize> {
+        self.fails[why as usize] += 1;
         self.row = row0;
         self.var = var0;
         self.factored = false;

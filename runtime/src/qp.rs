@@ -461,6 +461,12 @@ impl Qp {
         }
     }
 
+    /// Active-set solves handed on to clarabel, by reason: wrong inertia,
+    /// inaccurate, inconsistent set, unsettled.
+    pub fn active_set_fails(&self) -> [usize; 4] {
+        self.pdas.as_ref().map_or([0; 4], |p| p.fails)
+    }
+
     /// `(nnz of the KKT matrix, nnz of its factor)`.
     pub fn kkt_nnz(&self) -> (usize, usize) {
         (
