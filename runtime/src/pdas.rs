@@ -282,6 +282,7 @@ impl Pdas {
         type Changes = Vec<(usize, Act, f64)>;
         let mut last_ok: Option<(Vec<Act>, Vec<Act>, Changes)> = None;
         let mut applied = 0usize;
+        let mut last_changes = usize::MAX;
         for it in 0..PDAS_MAX_ITER {
             if !self.factored {
                 for j in 0..n {
@@ -449,6 +450,12 @@ impl Pdas {
                 };
                 return self.give_up(row0, var0, why);
             }
+            if it >= 2 && changes.len() >= last_changes {
+                // Not shrinking: cycling between sets, as on state-
+                // constrained arcs; later iterations rarely settle.
+                return self.give_up(row0, var0, Fail::Unsettled);
+            }
+            last_changes = changes.len();
             changes.sort_by(|a, b| b.2.total_cmp(&a.2));
             applied = changes.len();
             let snapshot = (self.row.clone(), self.var.clone(), changes);

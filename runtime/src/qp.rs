@@ -211,6 +211,8 @@ pub(crate) struct Qp {
     /// Solves taken by the active-set solver, and those it handed on to clarabel.
     pub active_solves: usize,
     pub fallbacks: usize,
+    /// Time in the active-set solver (part of `time`), seconds.
+    pub active_time: f64,
 }
 
 pub(crate) struct QpData<'a> {
@@ -402,6 +404,7 @@ impl Qp {
             stale: false,
             active_solves: 0,
             fallbacks: 0,
+            active_time: 0.0,
             solver: {
                 let q0 = vec![0.0; ntot];
                 let b0 = vec![0.0; mrows];
@@ -538,7 +541,9 @@ impl Qp {
         if let Some(pd) = self.pdas.as_mut().filter(|pd| pd.warm) {
             let t0 = Instant::now();
             let got = pd.solve(pmat, &self.q, d);
-            self.time += t0.elapsed().as_secs_f64();
+            let dt = t0.elapsed().as_secs_f64();
+            self.time += dt;
+            self.active_time += dt;
             if let Some(iters) = got {
                 self.dx.copy_from_slice(&pd.dx);
                 self.lam.copy_from_slice(&pd.lam);

@@ -884,7 +884,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     }
     if opts.verbose {
         eprintln!(
-            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s ({:.3} s in QPs; {} active-set solves, {} handed to clarabel: inertia/inaccurate/inconsistent/unsettled {:?})",
+            "status {:?}: objective {:+.10e}, {} iterations, {} QP iterations, {:.3} s ({:.3} s in QPs; {} active-set solves in {:.3} s, {} handed to clarabel: inertia/inaccurate/inconsistent/unsettled {:?})",
             status,
             nlp.f_raw,
             iter,
@@ -892,6 +892,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             start.elapsed().as_secs_f64(),
             qp.time + eqp.as_ref().map_or(0.0, |e| e.time),
             qp.active_solves,
+            qp.active_time,
             qp.fallbacks,
             qp.active_set_fails()
         );
