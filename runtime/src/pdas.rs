@@ -22,14 +22,15 @@
 //! Between SQP iterations the active set settles, so started from the last
 //! QP's set one or two factorisations solve a subproblem that costs an
 //! interior-point QP 20–60. It is not globally convergent, and degenerate
-//! QPs defeat it: a set that does not settle within [`PDAS_MAX_ITER`], or
-//! an over-determined set with no consistent one to go back to, gives
+//! QPs defeat it: a set that does not settle within [`PDAS_MAX_ITER`] or
+//! whose changes stop shrinking (cycling), or an over-determined set with
+//! no consistent one to go back to, gives
 //! `None`, and the caller solves the QP with clarabel instead (whose
 //! multipliers then seed the next set).
 //!
 //! Measured on the validation set (trapezoidal; QPs solved here / handed
 //! to clarabel): steering 6/0, brachistochrone 6/1, catalyst 21/12, glider
-//! 27/44 (SQP iterations 172 → 36: the exact QP solutions end its
+//! 22–27 of 71 (SQP iterations 172 → 36: the exact QP solutions end its
 //! stalling), robot 7/18, Goddard 0/11 (singular arc: the first set is
 //! already over-determined), Bryson–Denham 0/3 (state-constrained arc).
 
@@ -76,7 +77,8 @@ pub(crate) enum Fail {
     Inaccurate,
     /// The held rows cannot all hold (an over-determined set).
     Inconsistent,
-    /// The set still changed after [`PDAS_MAX_ITER`] iterations.
+    /// The set still changed after [`PDAS_MAX_ITER`] iterations, or its
+    /// changes stopped shrinking.
     Unsettled,
 }
 
