@@ -550,25 +550,6 @@ pub fn seed_with_order(
     speed_fraction: f64,
     order: Option<&[(usize, usize)]>,
 ) -> Option<Seed> {
-    seed_within(problem, hints, speed_fraction, order, None)
-}
-
-/// Share of the solve's time limit the order search may use (at least its
-/// own budget of 1 s + 20 ms per city), and the most it may use.
-const SEARCH_SHARE: f64 = 0.25;
-const SEARCH_MAX_SHARE: f64 = 0.5;
-
-/// [`seed_with_order`] for a solve limited to `limit`: the order search
-/// takes a quarter of it when that is longer than its own budget, and never
-/// more than half (team3_300, mean of 4 seeds: 2.87% above the best known
-/// after 4 s of search, 2.74% after 8 s).
-pub fn seed_within(
-    problem: &Problem,
-    hints: &Hints,
-    speed_fraction: f64,
-    order: Option<&[(usize, usize)]>,
-    limit: Option<std::time::Duration>,
-) -> Option<Seed> {
     let pos = hints.position?;
     let Plane {
         cities,
@@ -603,12 +584,8 @@ pub fn seed_within(
     // 1 s, 847.8 after 8 s, 815.6 after 20 s; team3_300, mean of 4 seeds:
     // 2.87% above the best known after 4 s, 2.74% after 8 s; team4_400
     // 2.39%, 1.72%): 1 s plus 20 ms per city.
-    let own = opts.time_limit + std::time::Duration::from_millis(20 * n as u64);
     let opts = SearchOptions {
-        time_limit: limit.map_or(own, |l| {
-            own.max(l.mul_f64(SEARCH_SHARE))
-                .min(l.mul_f64(SEARCH_MAX_SHARE))
-        }),
+        time_limit: opts.time_limit + std::time::Duration::from_millis(20 * n as u64),
         ..opts
     };
     let tr = match order {

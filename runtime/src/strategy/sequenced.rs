@@ -1004,20 +1004,14 @@ pub fn solve_sequenced(
     } else {
         opts.speed_fraction
     };
-    let seed = guess::seed_within(
-        problem,
-        &hints,
-        fraction,
-        opts.order.as_deref(),
-        opts.time_limit,
-    )
-    .ok_or_else(|| {
-        Unsupported(
-            "the sequenced strategy needs the vehicle's position among the states \
+    let seed = guess::seed_with_order(problem, &hints, fraction, opts.order.as_deref())
+        .ok_or_else(|| {
+            Unsupported(
+                "the sequenced strategy needs the vehicle's position among the states \
                  and city geometry to build a visiting order; use the direct strategy"
-                .into(),
-        )
-    })?;
+                    .into(),
+            )
+        })?;
     let order = seed.order.clone();
     if opts.solve.verbose {
         eprintln!(
