@@ -18,7 +18,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side, Spec};
 
-use crate::sparse::assemble;
+use crate::sparse::{assemble, sym_upper_mul_add};
 
 /// The reduced KKT matrix `[[W + Σ + δ_w I, Jᵀ], [J, −D]]` (upper triangle,
 /// CSC) with its symbolic factorisation, computed once.
@@ -257,16 +257,7 @@ impl Kkt {
     fn mul(&self, x: &[f64], dc_removed: &[f64], out: &mut [f64]) {
         out.iter_mut().for_each(|v| *v = 0.0);
         let nn = self.n + self.m;
-        for j in 0..nn {
-            for p in self.colptr[j]..self.colptr[j + 1] {
-                let i = self.rowval[p];
-                let v = self.val[p];
-                out[i] += v * x[j];
-                if i != j {
-                    out[j] += v * x[i];
-                }
-            }
-        }
+        sym_upper_mul_add(&self.colptr, &self.rowval, &self.val, x, out);
         for k in 0..nn {
             out[k] += dc_removed[k] * x[k];
         }

@@ -41,7 +41,7 @@ use clarabel::algebra::CscMatrix;
 
 use crate::kkt::{Fact, Kkt};
 use crate::qp::{QpData, QpRows};
-use crate::sparse::{a_mul_add, at_mul_add};
+use crate::sparse::{a_mul_add, at_mul_add, sym_upper_mul_add};
 
 /// Set changes per QP before the caller falls back to clarabel.
 const PDAS_MAX_ITER: usize = 6;
@@ -168,16 +168,7 @@ pub(crate) struct Pdas {
 
 /// `y += P x` for an upper-triangular symmetric CSC `P`.
 fn sym_mul_add(p: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
-    for j in 0..p.n {
-        for k in p.colptr[j]..p.colptr[j + 1] {
-            let i = p.rowval[k];
-            let v = p.nzval[k];
-            y[i] += v * x[j];
-            if i != j {
-                y[j] += v * x[i];
-            }
-        }
-    }
+    sym_upper_mul_add(&p.colptr, &p.rowval, &p.nzval, x, y);
 }
 
 impl Pdas {

@@ -64,6 +64,26 @@ pub(crate) fn a_mul_add(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// `y += P x` for a symmetric `P` stored as its upper triangle in CSC
+/// arrays.
+pub(crate) fn sym_upper_mul_add(
+    colptr: &[usize],
+    rowval: &[usize],
+    val: &[f64],
+    x: &[f64],
+    y: &mut [f64],
+) {
+    for j in 0..colptr.len().saturating_sub(1) {
+        for p in colptr[j]..colptr[j + 1] {
+            let i = rowval[p];
+            y[i] += val[p] * x[j];
+            if i != j {
+                y[j] += val[p] * x[i];
+            }
+        }
+    }
+}
+
 /// `x^T P x` for an upper-triangular symmetric CSC `P`.
 pub(crate) fn quad_upper(p: &CscMatrix<f64>, x: &[f64]) -> f64 {
     let mut s = 0.0;
