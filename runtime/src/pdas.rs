@@ -709,4 +709,57 @@ mod tests {
         );
         assert!(changed_sets >= 1, "no perturbation changed the set");
     }
+
+    /// Through `Qp::solve`: a sequence of QPs whose Jacobian values,
+    /// gradient and constraint values change, solved by the active-set
+    /// solver where it converges and by clarabel where it hands on (whose
+    /// matrices are then brought up to date), matches a fresh clarabel
+    /// solve of each QP.
+    #[test]
+    fn qp_sequence_matches_fresh_clarabel() {
+        let (mut active, mut handed) = (0, 0);
+        for seed in 0..12 {
+            let mut k = case(seed, 30, 12);
+            let rows = QpRows::new(&k.clo, &k.chi, &k.vlo, &k.vhi);
+            let mut qp = Qp::new(&rows, &data(&k), false, false).expect("setup");
+            for step in 0..6 {
+                if step > 0 {
+                    // Jacobian values ±2 %, gradient and constraint values
+                    // moved by up to 30 % and 0.05.
+                    for (t, v) in k.jac.nzval.iter_mut().enumerate() {
+                        *v *= 1.0 + 0.02 * (((t + step) * 7 % 5) as f64 - 2.0) / 2.0;
+                    }
+                    for (t, g) in k.grad.iter_mut().enumerate() {
+                        *g *= 1.0 + 0.3 * (((t * 3 + step) % 5) as f64 - 2.0) / 2.0;
+                    }
+                    for (t, c) in k.c.iter_mut().enumerate() {
+                        *c += 0.05 * (((t + 2 * step) % 5) as f64 - 2.0) / 2.0;
+                    }
+                }
+                let d = data(&k);
+                let mut fresh = Qp::new(&rows, &d, false, false).expect("setup");
+                let want = fresh.solve(&d, false).expect("fresh clarabel");
+                let (a0, h0) = (qp.active_solves, qp.fallbacks);
+                let got = qp.solve(&d, false).expect("sequence");
+                let solved = |s: SolverStatus| matches!(s, SolverStatus::Solved);
+                assert_eq!(
+                    solved(got.status),
+                    solved(want.status),
+                    "seed {seed} step {step}"
+                );
+                if !solved(want.status) {
+                    continue;
+                }
+                active += qp.active_solves - a0;
+                handed += qp.fallbacks - h0;
+                let (f, g) = (objective(&k, &qp.dx), objective(&k, &fresh.dx));
+                assert!(
+                    (f - g).abs() <= 1e-7 * (1.0 + g.abs()),
+                    "seed {seed} step {step}: objective {f} vs {g}"
+                );
+            }
+        }
+        assert!(active >= 10, "active-set solves: {active}");
+        assert!(handed >= 1, "hand-offs to clarabel: {handed}");
+    }
 }
