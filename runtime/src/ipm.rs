@@ -491,16 +491,8 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             it.vu[i] = 1.0;
         }
     }
-    // Hessian pattern (rows/cols of each entry) and the KKT structure.
+    // Hessian pattern and the KKT structure.
     nlp.hessian(&zu, &it.y, 1.0, 0.0)?;
-    let mut hrow = Vec::with_capacity(nlp.hess.nzval.len());
-    let mut hcol = Vec::with_capacity(nlp.hess.nzval.len());
-    for j in 0..n {
-        for p in nlp.hess.colptr[j]..nlp.hess.colptr[j + 1] {
-            hrow.push(nlp.hess.rowval[p]);
-            hcol.push(j);
-        }
-    }
     let mut kkt = Kkt::new(&nlp.hess, &nlp.jac).map_err(SolveError::Invalid)?;
     if opts.verbose {
         eprintln!(
@@ -547,9 +539,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         let dys: Vec<f64> = (0..m)
             .map(|i| if st.eq[i] { DC_STATIC } else { 1.0 })
             .collect();
-        kkt.fill(
-            None, &hrow, &hcol, &nlp.jac, &st.fixed, &st.active, &ones, &dys,
-        );
+        kkt.fill(None, &nlp.jac, &st.fixed, &st.active, &ones, &dys);
         *nfact += 1;
         if kkt.factor() != Fact::Correct {
             return None;
@@ -781,16 +771,7 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             Some(nlp.hess.nzval.clone())
         };
         let try_fact = |kkt: &mut Kkt, dw: f64, sol: &mut [f64], nf: &mut usize| -> bool {
-            kkt.fill(
-                hv.as_deref(),
-                &hrow,
-                &hcol,
-                &nlp.jac,
-                &st.fixed,
-                &st.active,
-                &sig_x,
-                &dyv,
-            );
+            kkt.fill(hv.as_deref(), &nlp.jac, &st.fixed, &st.active, &sig_x, &dyv);
             if dw > 0.0 {
                 kkt.shift_primal(dw, &st.fixed);
             }

@@ -30,6 +30,9 @@ pub(crate) struct Kkt {
     val: Vec<f64>,
     /// Slot of each Hessian / Jacobian entry and of each diagonal entry.
     hslot: Vec<usize>,
+    /// Row and column of each Hessian entry (to skip fixed variables).
+    hrow: Vec<usize>,
+    hcol: Vec<usize>,
     jslot: Vec<usize>,
     dslot: Vec<usize>,
     symb: SymbolicCholesky<usize>,
@@ -57,11 +60,15 @@ impl Kkt {
         let nn = n + m;
         let mut rows: Vec<usize> = (0..nn).collect();
         let mut cols: Vec<usize> = (0..nn).collect();
+        let mut hrow = Vec::with_capacity(hess.nzval.len());
+        let mut hcol = Vec::with_capacity(hess.nzval.len());
         for j in 0..n {
             for p in hess.colptr[j]..hess.colptr[j + 1] {
                 let i = hess.rowval[p];
                 rows.push(i.min(j));
                 cols.push(i.max(j));
+                hrow.push(i);
+                hcol.push(j);
             }
         }
         for j in 0..jac.n {
@@ -99,6 +106,8 @@ impl Kkt {
             rowval: mat.rowval,
             val: mat.nzval,
             hslot,
+            hrow,
+            hcol,
             jslot,
             dslot,
             symb,
@@ -122,12 +131,9 @@ impl Kkt {
     /// Fill the values: `hw ⊙ hess` (skipped when `hess` is `None`), `jac`
     /// on active rows, `dx` added to the primal diagonal (fixed variables get
     /// an identity row), `−dy` on the constraint diagonal.
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn fill(
         &mut self,
         hess: Option<&[f64]>,
-        hrow: &[usize],
-        hcol: &[usize],
         jac: &CscMatrix<f64>,
         fixed: &[bool],
         active: &[bool],
@@ -137,7 +143,7 @@ impl Kkt {
         self.val.iter_mut().for_each(|v| *v = 0.0);
         if let Some(h) = hess {
             for (p, &v) in h.iter().enumerate() {
-                if !fixed[hrow[p]] && !fixed[hcol[p]] {
+                if !fixed[self.hrow[p]] && !fixed[self.hcol[p]] {
                     self.val[self.hslot[p]] += v;
                 }
             }

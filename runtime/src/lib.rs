@@ -336,7 +336,9 @@ pub struct Solution {
     pub statics: Vec<f64>,
     /// SQP iterations.
     pub iterations: usize,
-    /// Total interior-point iterations of clarabel.
+    /// Total QP iterations: clarabel's interior-point iterations plus the
+    /// active-set solver's set iterations (each one factorisation, except
+    /// a second-order correction that reuses the factor).
     pub qp_iterations: usize,
     pub residuals: Residuals,
     /// Multipliers of the endpoint constraints `b`.

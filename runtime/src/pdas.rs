@@ -133,8 +133,6 @@ pub(crate) struct Pdas {
     n: usize,
     m: usize,
     kkt: Kkt,
-    hrow: Vec<usize>,
-    hcol: Vec<usize>,
     /// Equality rows and fixed variables (always held).
     eq: Vec<bool>,
     fix: Vec<bool>,
@@ -177,14 +175,6 @@ impl Pdas {
     pub fn new(p: &CscMatrix<f64>, jac: &CscMatrix<f64>, rows: &QpRows) -> Result<Pdas, String> {
         let (n, m) = (rows.n, rows.m);
         let kkt = Kkt::new(p, jac)?;
-        let mut hrow = Vec::with_capacity(p.nzval.len());
-        let mut hcol = Vec::with_capacity(p.nzval.len());
-        for j in 0..p.n {
-            for k in p.colptr[j]..p.colptr[j + 1] {
-                hrow.push(p.rowval[k]);
-                hcol.push(j);
-            }
-        }
         let mut eq = vec![false; m];
         for &i in &rows.eq {
             eq[i] = true;
@@ -211,8 +201,6 @@ impl Pdas {
             n,
             m,
             kkt,
-            hrow,
-            hcol,
             eq,
             fix,
             pinned,
@@ -289,8 +277,6 @@ impl Pdas {
                 }
                 self.kkt.fill(
                     Some(&p.nzval),
-                    &self.hrow,
-                    &self.hcol,
                     d.jac,
                     &self.fixed,
                     &self.active,
@@ -331,15 +317,10 @@ impl Pdas {
                 };
             }
             for i in 0..m {
-                self.rhs[n + i] = if !self.active[i] {
-                    0.0
+                self.rhs[n + i] = if self.active[i] {
+                    self.held_value(i, d) - d.c[i] - self.jd[i]
                 } else {
-                    let target = if self.eq[i] || self.row[i] == Act::Lower {
-                        d.con_lo[i]
-                    } else {
-                        d.con_hi[i]
-                    };
-                    target - d.c[i] - self.jd[i]
+                    0.0
                 };
             }
             let rel = self
@@ -379,11 +360,7 @@ impl Pdas {
                 if self.active[i] {
                     // Held rows must hold; over-determined sets leave
                     // `δ_c λ` here.
-                    let target = if self.eq[i] || self.row[i] == Act::Lower {
-                        d.con_lo[i]
-                    } else {
-                        d.con_hi[i]
-                    };
+                    let target = self.held_value(i, d);
                     consistent &= (self.jd[i] - target).abs() <= PDAS_TOL * (1.0 + target.abs());
                 }
             }
@@ -459,6 +436,15 @@ impl Pdas {
             self.factored = false;
         }
         self.give_up(row0, var0, Fail::Unsettled)
+    }
+
+    /// The bound a held row `i` is held at (its value for equalities).
+    fn held_value(&self, i: usize, d: &QpData) -> f64 {
+        if self.eq[i] || self.row[i] == Act::Lower {
+            d.con_lo[i]
+        } else {
+            d.con_hi[i]
+        }
     }
 
     /// Put row `k < m` or variable `k − m` in set `s`.
