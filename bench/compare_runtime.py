@@ -12,6 +12,12 @@ whole `tgx_runtime::solve` (transcription, patterns and SQP included).
 
 `--algorithm ipm` runs the runtime's interior-point algorithm instead of the SQP.
 
+For the SQP the table also has the time to its first step (setup, the first
+QP, which clarabel solves from cold, and the evaluation at the new point;
+read off the `--verbose` log, best of the repeats) and that time over
+IPOPT's whole solve: where it is above 0.5, no later speed-up of the SQP's
+warm-started iterations can reach the ratio target.
+
 Prints per run: status, iterations, objective and wall time of both, the
 ratio tgxc / CasADi and the relative objective difference.
 """
@@ -59,7 +65,7 @@ RUNS = [
 def rust(problem, scheme, n, glider_tf, repeat, algorithm="sqp"):
     cmd = ["cargo", "run", "--release", "-q", "-p", "tgx-runtime", "--example", "bench_problems", "--",
            "--json", "--problem", problem, "--scheme", scheme, "--n", str(n), "--glider-tf", str(glider_tf),
-           "--repeat", str(repeat), "--algorithm", algorithm]
+           "--repeat", str(repeat), "--algorithm", algorithm] + (["--verbose"] if algorithm == "sqp" else [])
     env = dict(os.environ)
     env.setdefault("CARGO_TARGET_DIR", os.path.join(ROOT, "target-rt"))
     try:
@@ -67,11 +73,26 @@ def rust(problem, scheme, n, glider_tf, repeat, algorithm="sqp"):
     except subprocess.TimeoutExpired:
         return {"status": "Timeout(600s)", "iterations": None, "objective": float("nan"), "wall": float("nan")}
     try:
-        return json.loads(p.stdout)[0]
+        out = json.loads(p.stdout)[0]
+        out["first_step"] = first_step(p.stderr)
+        return out
     except (json.JSONDecodeError, IndexError):
         tail = (p.stderr or "").strip().splitlines()[-1:] or ["no output"]
         return {"status": "Crash: " + tail[0][:60], "iterations": None, "objective": float("nan"),
                 "wall": float("nan")}
+
+
+def first_step(log):
+    """Smallest elapsed time on an iteration-1 line of the SQP's verbose logs."""
+    times = []
+    for ln in (log or "").splitlines():
+        tok = ln.split()
+        if len(tok) >= 9 and tok[0] in ("1", "1s", "1r"):
+            try:
+                times.append(float(tok[-1]))
+            except ValueError:
+                pass
+    return min(times) if times else float("nan")
 
 
 def casadi_run(problem, scheme, n, glider_tf, repeat):
@@ -104,9 +125,11 @@ def main():
                                "CARGO_TARGET_DIR", os.path.join(ROOT, "target-rt"))})
     if build.returncode != 0:
         sys.exit("cargo build failed")
+    sqp = a.algorithm == "sqp"
     header = ("| problem | scheme | N | tgxc status | it | tgxc J | tgxc s | IPOPT status | it | IPOPT J | IPOPT s "
-              "| ratio | rel. ΔJ |")
-    lines = [header, "|" + "---|" * 13]
+              "| ratio | rel. ΔJ |" + (" 1st step s | 1st / IPOPT |" if sqp else ""))
+    lines = [header, "|" + "---|" * (15 if sqp else 13)]
+    firsts = []
     print(header)
     print(lines[1])
     for problem, scheme, n, gtf in RUNS:
@@ -123,8 +146,16 @@ def main():
         row = (f"| {name} | {scheme} | {n} | {r['status']} | {r.get('iterations')} | {fmt(r['objective'], '.9g')} "
                f"| {fmt(r['wall'], '.4f')} | {c['status']} | {c['iterations']} | {c['objective']:.9g} "
                f"| {c['wall']:.4f} | {fmt(ratio, '.2f')} | {fmt(dj, '.1e')} |")
+        if sqp:
+            fs = r.get("first_step", float("nan"))
+            fr = fs / c["wall"] if c["wall"] else float("nan")
+            firsts.append(fr)
+            row += f" {fmt(fs, '.4f')} | {fmt(fr, '.2f')} |"
         print(row, flush=True)
         lines.append(row)
+    if firsts:
+        over = sum(1 for x in firsts if x > 0.5)
+        print(f"first SQP step alone above half of IPOPT's solve: {over} of {len(firsts)} runs")
     if a.write:
         cpu = "unknown"
         try:
@@ -142,6 +173,9 @@ def main():
             f.write("Wall: CasADi = the IPOPT call only; tgxc = the whole `solve` (transcription included). "
                     "ratio = tgxc / CasADi (target <= 0.5).\n\n")
             f.write("\n".join(lines) + "\n")
+            if firsts:
+                f.write(f"\nFirst SQP step alone above half of IPOPT's whole solve: "
+                        f"{sum(1 for x in firsts if x > 0.5)} of {len(firsts)} runs.\n")
 
 
 if __name__ == "__main__":

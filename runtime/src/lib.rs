@@ -9,9 +9,12 @@
 //! impl Model ──► transcribe (mesh, scheme, variable layout, guess)
 //!            ──► nlp   (sparse constraint Jacobian and Lagrangian Hessian in CSC,
 //!                       patterns computed once, per-node Hessian blocks made PSD)
-//!            ──► sqp   (clarabel QP subproblems updated in place, l1 merit line
+//!            ──► ipm   (primal-dual interior point, one sparse LDLᵀ per
+//!                       iteration; the default, [`Algorithm::Auto`])
+//!                or sqp   (clarabel QP subproblems updated in place behind a
+//!                       warm-started active-set QP, filter or l1 merit line
 //!                       search with second-order correction, elastic QP,
-//!                       feasibility restoration)
+//!                       feasibility restoration; Auto's fallback)
 //!            ──► Solution { status, objective, phases, … }
 //! ```
 //!
@@ -207,7 +210,8 @@ pub struct SolveOptions {
     pub scaling: Scaling,
     /// Step acceptance. Default [`LineSearch::Filter`].
     pub line_search: LineSearch,
-    /// NLP algorithm. Default [`Algorithm::Sqp`].
+    /// NLP algorithm. Default [`Algorithm::Auto`] (the interior point, the
+    /// SQP when it does not converge), as `tgxc solve` uses.
     pub algorithm: Algorithm,
 }
 
@@ -215,7 +219,6 @@ pub struct SolveOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Algorithm {
     /// SQP with clarabel QP subproblems (`sqp.rs`).
-    #[default]
     Sqp,
     /// Primal-dual interior point in the form of IPOPT (Wächter & Biegler
     /// 2006): one sparse LDLᵀ factorisation of the KKT matrix per step,
@@ -228,7 +231,9 @@ pub enum Algorithm {
     /// is left of the time limit, keeping whichever answer converged (or,
     /// neither, the one with the smaller primal residual). The strategies
     /// also fall back when the interior point's answer fails the exact
-    /// verification.
+    /// verification. The default: the interior point is 2–8× faster than
+    /// the SQP on the benchmark set (`bench/results/runtime*.md`).
+    #[default]
     Auto,
 }
 

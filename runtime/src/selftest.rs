@@ -1,7 +1,7 @@
 //! Small hand-derived models exercising the transcription and SQP end to end.
 
 use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims};
-use crate::{solve, Mesh, Scheme, SolveError, SolveOptions, Status};
+use crate::{solve, Algorithm, Mesh, Scheme, SolveError, SolveOptions, Status};
 
 const INF: f64 = f64::INFINITY;
 
@@ -237,6 +237,7 @@ fn opts(scheme: Scheme, n: usize) -> SolveOptions {
         scheme,
         mesh: vec![Mesh::uniform(n)],
         times_guess: Some(vec![(0.0, 1.0)]),
+        algorithm: Algorithm::Sqp,
         ..SolveOptions::default()
     }
 }

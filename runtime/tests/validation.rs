@@ -20,7 +20,16 @@
 //! `notes/validation-status.md` has the current table.
 
 use tgx_runtime::problems::{self, Case, Expect, Validation};
-use tgx_runtime::{solve, Scheme, Solution, Status};
+use tgx_runtime::{solve, Algorithm, Scheme, Solution, SolveOptions, Status};
+
+/// The case's options with the SQP (the library's default runs the
+/// interior point first; `tests/ipm.rs` validates that one).
+fn sqp_options(case: &Case, scheme: Scheme, n: usize) -> SolveOptions {
+    SolveOptions {
+        algorithm: Algorithm::Sqp,
+        ..case.options(scheme, n)
+    }
+}
 
 fn case(name: &str) -> Case {
     match problems::by_name(name) {
@@ -31,7 +40,7 @@ fn case(name: &str) -> Case {
 }
 
 fn run(case: &Case, scheme: Scheme, n: usize) -> Solution {
-    let opts = case.options(scheme, n);
+    let opts = sqp_options(case, scheme, n);
     match solve(case.model.as_ref(), &opts) {
         Ok(sol) => {
             eprintln!(
@@ -133,7 +142,7 @@ fn trap_glider_cops_100_from_cops_guess() {
 #[test]
 fn trap_catalyst_cops_100() {
     let c = case("catalyst");
-    let mut opts = c.options(Scheme::Trapezoidal, 100);
+    let mut opts = sqp_options(&c, Scheme::Trapezoidal, 100);
     opts.max_iter = 100;
     let sol = match solve(c.model.as_ref(), &opts) {
         Ok(s) => s,
@@ -159,7 +168,7 @@ fn trap_catalyst_cops_100() {
 }
 
 fn catalyst_today(c: &Case, scheme: Scheme, literature_value: f64, tol_if_converged: f64) {
-    let mut opts = c.options(scheme, 100);
+    let mut opts = sqp_options(c, scheme, 100);
     // FIXME(core): HS does not converge here. With the filter line search
     // J is within 1.9e-3 after 100 iterations and 1.2e-4 after 300; the l1
     // merit reached 2.8e-4 after 100.
