@@ -27,6 +27,7 @@ import datetime
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 
@@ -87,7 +88,7 @@ def first_step(log):
     times = []
     for ln in (log or "").splitlines():
         tok = ln.split()
-        if len(tok) >= 9 and tok[0] in ("1", "1s", "1r"):
+        if len(tok) >= 9 and re.fullmatch(r"1[A-Za-z]?", tok[0]):
             try:
                 times.append(float(tok[-1]))
             except ValueError:
