@@ -16,8 +16,26 @@ pub(crate) struct Assembled {
 pub(crate) fn assemble(m: usize, n: usize, rows: &[usize], cols: &[usize]) -> Assembled {
     debug_assert_eq!(rows.len(), cols.len());
     let nt = rows.len();
-    let mut order: Vec<usize> = (0..nt).collect();
-    order.sort_unstable_by_key(|&k| (cols[k], rows[k]));
+    // Triplets in (column, row) order by two stable counting sorts (rows,
+    // then columns): linear in the triplets, where a comparison sort took
+    // a fifth of the SQP's setup.
+    let bucket = |keys: &[usize], len: usize, src: &mut dyn Iterator<Item = usize>| {
+        let mut next = vec![0usize; len + 1];
+        for &k in keys {
+            next[k + 1] += 1;
+        }
+        for i in 0..len {
+            next[i + 1] += next[i];
+        }
+        let mut out = vec![0usize; nt];
+        for t in src {
+            out[next[keys[t]]] = t;
+            next[keys[t]] += 1;
+        }
+        out
+    };
+    let by_row = bucket(rows, m, &mut (0..nt));
+    let order = bucket(cols, n, &mut by_row.into_iter());
     let mut colptr = vec![0usize; n + 1];
     let mut rowval = Vec::with_capacity(nt);
     let mut slot = vec![0usize; nt];
@@ -107,5 +125,37 @@ mod tests {
         assert_eq!(a.mat.colptr, vec![0, 1, 3]);
         assert_eq!(a.mat.rowval, vec![2, 0, 1]);
         assert_eq!(a.slot, vec![1, 0, 1, 2]);
+    }
+
+    /// The pattern is every distinct (row, column) pair sorted by column
+    /// then row, and every triplet's slot holds its own pair.
+    #[test]
+    fn matches_a_sorted_reference() {
+        let mut s: u64 = 7;
+        let mut rnd = |k: usize| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 33) as usize) % k
+        };
+        for &(m, n, nt) in &[(1, 1, 3), (5, 4, 30), (40, 17, 500), (3, 60, 90)] {
+            let rows: Vec<usize> = (0..nt).map(|_| rnd(m)).collect();
+            let cols: Vec<usize> = (0..nt).map(|_| rnd(n)).collect();
+            let a = assemble(m, n, &rows, &cols);
+            let mut pairs: Vec<(usize, usize)> =
+                cols.iter().copied().zip(rows.iter().copied()).collect();
+            pairs.sort_unstable();
+            pairs.dedup();
+            let mut got = Vec::new();
+            for j in 0..n {
+                for p in a.mat.colptr[j]..a.mat.colptr[j + 1] {
+                    got.push((j, a.mat.rowval[p]));
+                }
+            }
+            assert_eq!(got, pairs);
+            for k in 0..nt {
+                assert_eq!(got[a.slot[k]], (cols[k], rows[k]));
+            }
+        }
     }
 }
