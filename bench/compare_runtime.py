@@ -154,8 +154,8 @@ def main():
             row += f" {fmt(fs, '.4f')} | {fmt(fr, '.2f')} |"
         print(row, flush=True)
         lines.append(row)
+    over = sum(1 for x in firsts if x > 0.5)
     if firsts:
-        over = sum(1 for x in firsts if x > 0.5)
         print(f"first SQP step alone above half of IPOPT's solve: {over} of {len(firsts)} runs")
     if a.write:
         cpu = "unknown"
@@ -175,8 +175,7 @@ def main():
                     "ratio = tgxc / CasADi (target <= 0.5).\n\n")
             f.write("\n".join(lines) + "\n")
             if firsts:
-                f.write(f"\nFirst SQP step alone above half of IPOPT's whole solve: "
-                        f"{sum(1 for x in firsts if x > 0.5)} of {len(firsts)} runs.\n")
+                f.write(f"\nFirst SQP step alone above half of IPOPT's whole solve: {over} of {len(firsts)} runs.\n")
 
 
 if __name__ == "__main__":

@@ -231,8 +231,9 @@ pub enum Algorithm {
     /// is left of the time limit, keeping whichever answer converged (or,
     /// neither, the one with the smaller primal residual). The strategies
     /// also fall back when the interior point's answer fails the exact
-    /// verification. The default: the interior point is 2–8× faster than
-    /// the SQP on the benchmark set (`bench/results/runtime*.md`).
+    /// verification. The default: the interior point is 2.4–20× faster
+    /// than the SQP on the benchmark set (median 8.8×,
+    /// `bench/results/runtime*.md`).
     #[default]
     Auto,
 }
