@@ -765,13 +765,9 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
             };
         }
         // ---- factorisation with inertia correction ---------------------------
-        let hv: Option<Vec<f64>> = if resto {
-            None
-        } else {
-            Some(nlp.hess.nzval.clone())
-        };
+        let hv: Option<&[f64]> = (!resto).then_some(nlp.hess.nzval.as_slice());
         let try_fact = |kkt: &mut Kkt, dw: f64, sol: &mut [f64], nf: &mut usize| -> bool {
-            kkt.fill(hv.as_deref(), &nlp.jac, &st.fixed, &st.active, &sig_x, &dyv);
+            kkt.fill(hv, &nlp.jac, &st.fixed, &st.active, &sig_x, &dyv);
             if dw > 0.0 {
                 kkt.shift_primal(dw, &st.fixed);
             }

@@ -41,6 +41,10 @@ pub(crate) struct Kkt {
     work: Vec<f64>,
     res: Vec<f64>,
     corr: Vec<f64>,
+    /// The unrefined solution (kept for the fallback) and a zero
+    /// regularisation, so that a solve allocates nothing.
+    x0: Vec<f64>,
+    zero: Vec<f64>,
 }
 
 /// Outcome of a numeric factorisation.
@@ -116,6 +120,8 @@ impl Kkt {
             work: vec![0.0; nn],
             res: vec![0.0; nn],
             corr: vec![0.0; nn],
+            x0: vec![0.0; nn],
+            zero: vec![0.0; nn],
         })
     }
 
@@ -288,14 +294,16 @@ impl Kkt {
         if dc_removed.iter().all(|&v| v == 0.0) {
             return self.refine(b, x, dc_removed, refine);
         }
-        let x0 = x.to_vec();
+        self.x0.copy_from_slice(x);
         let rel = self.refine(b, x, dc_removed, refine);
         if rel <= 1e-8 {
             return rel;
         }
-        x.copy_from_slice(&x0);
-        let zero = vec![0.0; self.n + self.m];
-        self.refine(b, x, &zero, fallback_refine)
+        x.copy_from_slice(&self.x0);
+        let zero = std::mem::take(&mut self.zero);
+        let rel = self.refine(b, x, &zero, fallback_refine);
+        self.zero = zero;
+        rel
     }
 
     fn refine(&mut self, b: &[f64], x: &mut [f64], dc_removed: &[f64], refine: usize) -> f64 {
