@@ -3,10 +3,10 @@
 //! `tgxc check FILE [--data FILE] [--message-format human|json]` checks a
 //! model (exit 0 when fine, 1 with errors); `tgxc ast FILE` and `tgxc ir
 //! FILE` print the syntax tree and the lowered IR for debugging; `tgxc solve
-//! FILE --data DATA --out DIR` solves and verifies a model for a data set and
-//! writes `solution.json`, `trajectory.csv` and `route.svg` (exit 0 only when
-//! verified, 3 when finished without a verified solution, 1 for model or data
-//! errors); `tgxc build FILE -o DIR` writes a crate of generated Rust.
+//! FILE [--data DATA] --out DIR` solves and verifies a model for a data set
+//! through `tgx_runtime::pipeline` and writes `solution.json`,
+//! `trajectory.csv` and `route.svg` (exit codes: [`SOLVE_EXIT_CODES`]);
+//! `tgxc build FILE -o DIR` writes a crate of generated Rust.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write;
@@ -62,12 +62,13 @@ enum Command {
     },
     /// Solve a model for a data set, verify the answer exactly and write
     /// DIR/solution.json, DIR/trajectory.csv and DIR/route.svg.
+    #[command(after_help = SOLVE_EXIT_CODES)]
     Solve {
         /// The model file (.tgx).
         file: String,
-        /// The JSON data file.
+        /// The JSON data file (not needed for a model without data).
         #[arg(long)]
-        data: String,
+        data: Option<String>,
         /// The directory for the solution files (created if missing).
         #[arg(long, default_value = "solution")]
         out: String,
@@ -87,9 +88,15 @@ enum Command {
         /// (clarabel QPs) or interior point.
         #[arg(long, value_enum, default_value = "auto")]
         nlp: solve::NlpArg,
-        /// Wall-clock limit in seconds.
+        /// Wall-clock limit in seconds (default: 300 for the sequenced
+        /// strategy, 120 for the direct one).
         #[arg(long)]
         time_limit: Option<f64>,
+        /// Mesh tolerance of models without cities (textbook optimal
+        /// control): refine until every interval's relative ODE defect is
+        /// at most this (default 1e-6).
+        #[arg(long)]
+        mesh_tol: Option<f64>,
         /// After the first verified route, spend up to this many seconds
         /// re-solving neighbouring visiting orders (2-opt and single-visit
         /// moves, shortest first) and keep the best verified one.
@@ -130,8 +137,27 @@ enum Command {
         /// Write into a non-empty directory.
         #[arg(long)]
         force: bool,
+        /// Depend on the tgx-runtime crate in this directory (written as a
+        /// path relative to the crate); default: this workspace's runtime
+        /// when found, else the registry version.
+        #[arg(long, value_name = "DIR", conflicts_with = "runtime_version")]
+        runtime_path: Option<String>,
+        /// Depend on this registry version of tgx-runtime.
+        #[arg(long, value_name = "VER")]
+        runtime_version: Option<String>,
     },
 }
+
+/// The exit codes of `tgxc solve` and of generated solver binaries
+/// (`tgx_runtime::pipeline`).
+const SOLVE_EXIT_CODES: &str = "Exit codes:
+  0  the NLP converged (optimal or acceptable) and the exact verification passed
+  1  model, data or file error (nothing solved)
+  2  usage error
+  3  finished without a verified answer (infeasible, failed checks, infeasible before solving)
+  4  the solve stopped with an error (unsupported construct, evaluation error)
+  5  verified answer from an iteration or time limit: feasible, not shown optimal
+  6  the objective diverges: the problem looks unbounded";
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -153,13 +179,14 @@ fn main() -> ExitCode {
             line_search,
             nlp,
             time_limit,
+            mesh_tol,
             improve,
             polish,
             log,
             quiet,
         } => solve::run(&solve::Args {
             file: &file,
-            data: &data,
+            data: data.as_deref(),
             out: &out,
             strategy,
             step,
@@ -167,16 +194,29 @@ fn main() -> ExitCode {
             line_search,
             nlp,
             time_limit,
+            mesh_tol,
             improve,
             polish,
             log,
             quiet,
         }),
         Command::Convert { file, kind, out } => convert(&file, kind, out.as_deref()),
-        Command::Build { file, out, force } => {
+        Command::Build {
+            file,
+            out,
+            force,
+            runtime_path,
+            runtime_version,
+        } => {
             let mut args = vec![file, "-o".to_string(), out];
             if force {
                 args.push("--force".to_string());
+            }
+            if let Some(p) = runtime_path {
+                args.extend(["--runtime-path".to_string(), p]);
+            }
+            if let Some(v) = runtime_version {
+                args.extend(["--runtime-version".to_string(), v]);
             }
             ExitCode::from(tgx_codegen::cli_build(&args) as u8)
         }
@@ -213,26 +253,8 @@ fn check(file: &str, data: Option<&str>, fmt: MessageFormat) -> ExitCode {
             }
         }
         MessageFormat::Json => {
-            let summary = match &out.summary {
-                Some(s) => serde_json::json!({
-                    "name": s.name, "nx": s.nx, "nu": s.nu, "np": s.np, "label_dim": s.nl,
-                    "city_sets": s.city_sets, "cities": s.cities,
-                    "forbid_sets": s.forbid_sets, "forbids": s.forbids,
-                    "functionals": s.functionals, "integrals": s.integrals,
-                    "path_constraints": s.path, "endpoint_constraints": s.constraints,
-                    "objective": s.objective,
-                    "dynamics_jacobian_nnz": s.dyn_jac_nnz,
-                    "continuous_jacobian_nnz": s.cont_jac_nnz,
-                    "lagrangian_hessian_nnz": s.hess_nnz,
-                }),
-                None => serde_json::Value::Null,
-            };
-            let v = serde_json::json!({
-                "ok": ok,
-                "diagnostics": out.diagnostics_json(),
-                "summary": summary,
-            });
-            println!("{v}");
+            // docs/SYNTAX.md: one array of diagnostics (`[]` for a good model).
+            println!("{}", out.to_json());
         }
     }
     if ok {

@@ -95,20 +95,19 @@ fn check_json_message_format() {
         "json",
     ]);
     assert_eq!(code, 1);
+    // docs/SYNTAX.md: an array with one object per diagnostic.
     let v: serde_json::Value = serde_json::from_str(out.trim()).expect("json");
-    assert_eq!(v["ok"], false);
-    assert_eq!(v["diagnostics"][0]["code"], "E0101");
-    assert_eq!(v["diagnostics"][0]["line"], 5);
-    assert_eq!(v["diagnostics"][0]["column"], 28);
-    assert_eq!(v["diagnostics"][0]["help"], "did you mean `u1`?");
-    assert!(v["summary"].is_null());
+    assert!(v.is_array(), "{v}");
+    assert_eq!(v[0]["code"], "E0101");
+    assert_eq!(v[0]["severity"], "error");
+    assert_eq!(v[0]["line"], 5);
+    assert_eq!(v[0]["column"], 28);
+    assert_eq!(v[0]["help"], "did you mean `u1`?");
 
     let (code, out, _) = tgxc(&["check", "examples/dtsp.tgx", "--message-format", "json"]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(out.trim()).expect("json");
-    assert_eq!(v["ok"], true);
-    assert_eq!(v["summary"]["nx"], 2);
-    assert_eq!(v["summary"]["label_dim"], 2);
+    assert_eq!(v, serde_json::json!([]));
 }
 
 #[test]

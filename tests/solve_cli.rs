@@ -101,8 +101,19 @@ fn two_cities_with_both_strategies() {
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap())
                 .unwrap();
-        // 0 when verified, 3 otherwise: the code and the file must agree.
-        assert_eq!(code == 0, v["verified"] == true, "{strategy}: {err}");
+        // 0 when converged and verified, 5 when verified at a limit, 3
+        // otherwise: the code and the file must agree.
+        assert_eq!(
+            matches!(code, 0 | 5),
+            v["verified"] == true,
+            "{strategy}: {err}"
+        );
+        let converged = v["status"] == "optimal" || v["status"] == "acceptable";
+        assert_eq!(
+            code == 0,
+            converged && v["verified"] == true,
+            "{strategy}: {err}"
+        );
         assert_eq!(v["strategy"], strategy);
         if strategy == "sequenced" {
             assert_eq!(code, 0, "{strategy}: {err}");
@@ -137,4 +148,78 @@ fn data_of_the_wrong_shape_is_an_error_naming_the_item() {
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("center"), "{err}");
     assert!(!out.join("solution.json").exists());
+}
+
+/// `tgxc solve` of a model in `tests/models/solve` with data from
+/// `examples/data` or this directory, timed.
+fn solve_timed(model: &Path, data: &Path, out: &Path) -> (i32, String, f64) {
+    let t = std::time::Instant::now();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tgxc"));
+    cmd.arg("solve")
+        .arg(model)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet");
+    if data.as_os_str().len() > 0 {
+        cmd.arg("--data").arg(data);
+    }
+    let o = cmd.output().expect("run tgxc");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        t.elapsed().as_secs_f64(),
+    )
+}
+
+#[test]
+fn presolve_names_a_depot_inside_a_forbidden_zone_at_once() {
+    let out = tmp("depot-in-zone");
+    let (code, err, secs) = solve_timed(
+        &root().join("examples/fast_cemtspfn_2.tgx"),
+        &root().join("tests/models/solve/fc2_depot_in_zone.json"),
+        &out,
+    );
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("infeasible before solving: the start point (4.34, 2.61) lies inside the forbidden set F[2]"),
+        "{err}"
+    );
+    assert!(secs < 10.0, "{secs} s");
+    assert!(!out.join("solution.json").exists());
+}
+
+#[test]
+fn presolve_adds_the_dwells_of_disjoint_cities() {
+    // 11 disjoint cities with a dwell of 95 each: 1045 > the horizon 1000.
+    let out = tmp("long-dwells");
+    let (code, err, secs) = solve_timed(
+        &root().join("examples/fast_cemtspfn_2.tgx"),
+        &root().join("tests/models/solve/fc2_long_dwells.json"),
+        &out,
+    );
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("the dwell times of 11 pairwise-disjoint cities (")
+            && err.contains("add up to 1045, more than the time horizon's largest length 1000"),
+        "{err}"
+    );
+    assert!(secs < 10.0, "{secs} s");
+}
+
+#[test]
+fn an_unbounded_objective_is_reported_as_diverging_with_exit_6() {
+    // No data file: the model needs none.
+    let out = tmp("unbounded");
+    let (code, err, _) = solve_timed(
+        &root().join("tests/models/solve/unbounded.tgx"),
+        Path::new(""),
+        &out,
+    );
+    assert_eq!(code, 6, "{err}");
+    assert!(err.contains("unbounded: the objective diverges"), "{err}");
+    // The best iterate is still written, with its honest status.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    assert_ne!(v["status"], "optimal");
+    let _ = std::fs::remove_dir_all(&out);
 }

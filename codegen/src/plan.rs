@@ -55,11 +55,45 @@ pub struct Options {
     pub epigraph: Option<tgx_lang::epigraph::Options>,
 }
 
+/// Weight `ρ` of the regulariser `ρ·∫ s²` on the epigraph controls of the
+/// problem every front door solves
+/// ([`tgx_lang::epigraph::Options::regularize`]). With a fixed horizon
+/// (`time t in [0, 1]`) and `∫‖w‖`, every re-timing of a route costs the
+/// same, and the solvers wander along those directions (dtsp and itsp stop
+/// at the iteration limit without it); `ρ·∫ s²` picks the constant-speed
+/// timing. When nothing else in the model depends on the timing, the route
+/// is unchanged (the regularised cost `L + ρ·L²/T` of a route of length `L`
+/// still increases with `L`); otherwise it moves by `O(ρ)`. Either way the
+/// reported objective is the model's own: the answer is judged against the
+/// model as written ([`Options::as_written`]). Measured on the catalog
+/// examples: 1e-3 and 1e-2 give the same routes; 1e-4 and below do not
+/// converge on itsp.
+pub const EPIGRAPH_RHO: f64 = 1e-3;
+
+/// The problem every front door solves: nonsmooth running costs in
+/// regularised epigraph form ([`EPIGRAPH_RHO`]), distance integrands
+/// smoothed at width 1e-4.
 impl Default for Options {
     fn default() -> Self {
         Options {
             dist_eps: 1e-4,
-            epigraph: Some(tgx_lang::epigraph::Options::default()),
+            epigraph: Some(tgx_lang::epigraph::Options {
+                regularize: EPIGRAPH_RHO,
+                ..tgx_lang::epigraph::Options::default()
+            }),
+        }
+    }
+}
+
+impl Options {
+    /// The model as written (no epigraph form) with exact distance
+    /// integrands (smoothing width 1e-12, below double precision for any
+    /// speed above 1e-8): the problem an answer of a reformulated model is
+    /// judged on, never solved.
+    pub fn as_written() -> Options {
+        Options {
+            dist_eps: 1e-12,
+            epigraph: None,
         }
     }
 }
@@ -478,7 +512,7 @@ impl Builder<'_, '_> {
         let mut path = Vec::new();
         // `sqrt(A) - c <= 0` becomes `A - c·|c| <= 0`: the same set (for
         // `c < 0` both are empty), but smooth where `A = 0`, e.g. a speed
-        // bound at rest (SOLVING.md §5: the norm's square root at zero
+        // bound at rest (docs/SOLVING.md §5: the norm's square root at zero
         // velocity has no derivative).
         let squared: Vec<ir::PathConstraint> = m
             .path

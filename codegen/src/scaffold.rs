@@ -201,13 +201,9 @@ pub fn build_crate(
 ///   crate does not need on the first build; the pinned versions make
 ///   `cargo build --offline` work where the workspace builds);
 /// * `src/lib.rs`: the generated module, re-exported;
-/// * `src/main.rs`: `DATA.json [-o DIR] [--step H]` — reads the data,
-///   solves with `tgx_runtime::strategy::sequenced::solve_sequenced`, prints the
-///   status and the exact objective and writes `solution.json`,
-///   `trajectory.csv` and `route.svg` into `DIR` (default `solution`) with
-///   `tgx_runtime::output::write_all`. Exit code 0 when verified, 3 when
-///   the solve finished unverified, 1 for a data or file error, 4 when the
-///   solve stopped with an error, 2 for a usage error;
+/// * `src/main.rs`: `DATA.json [-o DIR] [--step H] …` — reads the data and
+///   runs [`tgx_runtime::pipeline::binary_main`]: the pipeline, defaults,
+///   files and exit codes of `tgxc solve`;
 /// * `model.tgx`: a copy of the model.
 ///
 /// Refuses a non-empty `out_dir` unless `opts.overwrite`; writes nothing
@@ -279,122 +275,26 @@ pub fn build_crate_with(
     Ok(())
 }
 
-/// The `src/main.rs` of a crate written by [`build_crate_with`], calling
-/// `{lib}::problem_from_json` and `{lib}::MAXIMIZE` (`lib` a path to the
+/// The `src/main.rs` of a crate written by [`build_crate_with`]: the
+/// generated module's `job_from_json` handed to
+/// [`tgx_runtime::pipeline::binary_main`], the same pipeline, defaults,
+/// output files and exit codes as `tgxc solve` (`lib` a path to the
 /// generated module or a crate re-exporting it).
 pub fn main_source(lib: &str, model: &str) -> String {
     format!(
         r#"//! Solves the `{model}` problem for a data file.
 //!
-//! Usage: `cargo run --release -- DATA.json [-o DIR] [--step H]`
+//! Usage: `cargo run --release -- DATA.json [-o DIR] [--step H] [--time-limit S] …`
+//! (`--help` lists every option).
 //!
-//! Reads the data, solves with tgx-runtime's sequenced strategy (a mesh
-//! of about one interval per `H` time units, default 0.1), verifies the
-//! result exactly, prints the status and the objective and writes
-//! `solution.json`, `trajectory.csv` and `route.svg` into `DIR` (default
-//! `solution`). Exit code: 0 verified, 3 solved but not verified, 1 data or
-//! file error, 4 the solve stopped with an error, 2 usage error.
+//! The same pipeline, defaults, files (`solution.json`, `trajectory.csv`,
+//! `route.svg` in `DIR`, default `solution`) and exit codes as
+//! `tgxc solve`: 0 converged and verified, 1 data or file error, 2 usage
+//! error, 3 not verified, 4 the solve stopped with an error, 5 verified at
+//! an iteration or time limit, 6 the objective diverges.
 
-use std::process::ExitCode;
-
-use tgx_runtime::output::{{status_str, write_all, RunInfo}};
-use tgx_runtime::strategy::sequenced::{{solve_sequenced, SequencedOptions}};
-
-const USAGE: &str = "usage: DATA.json [-o DIR] [--step H]";
-
-fn main() -> ExitCode {{
-    let mut data = None;
-    let mut out = String::from("solution");
-    let mut step = 0.1;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {{
-        match a.as_str() {{
-            "-o" | "--out" => match args.next() {{
-                Some(d) => out = d,
-                None => return usage(),
-            }},
-            "--step" => match args.next().and_then(|s| s.parse::<f64>().ok()) {{
-                Some(h) if h > 0.0 && h.is_finite() => step = h,
-                _ => return usage(),
-            }},
-            _ if a.starts_with('-') => return usage(),
-            _ if data.is_none() => data = Some(a),
-            _ => return usage(),
-        }}
-    }}
-    let Some(path) = data else {{
-        return usage();
-    }};
-    let text = match std::fs::read_to_string(&path) {{
-        Ok(t) => t,
-        Err(e) => {{
-            eprintln!("error: {{path}}: {{e}}");
-            return ExitCode::from(1);
-        }}
-    }};
-    let problem = match {lib}::problem_from_json(&text) {{
-        Ok(p) => p,
-        Err(e) => {{
-            eprintln!("error: {{path}}: {{e}}");
-            return ExitCode::from(1);
-        }}
-    }};
-    let opts = SequencedOptions {{
-        step,
-        ..SequencedOptions::default()
-    }};
-    let t = std::time::Instant::now();
-    let (outcome, order) = match solve_sequenced(&problem, &opts) {{
-        Ok(r) => (r.outcome, r.order),
-        Err(e) => {{
-            eprintln!("error: solve: {{e}}");
-            return ExitCode::from(4);
-        }}
-    }};
-    let sol = &outcome.solution;
-    let report = &outcome.report;
-    // The model's objective (the endpoint's J is minimised).
-    let objective = if {lib}::MAXIMIZE {{
-        -report.objective
-    }} else {{
-        report.objective
-    }};
-    println!("problem {{}}", problem.name);
-    println!("status {{}}", status_str(sol.status));
-    println!("objective {{objective}}");
-    if let Some(ph) = sol.phases.last() {{
-        println!("tf {{}}", ph.tf);
-    }}
-    println!("verified {{}}", report.verified);
-    for c in report.failures() {{
-        println!("failed {{}}: {{}} not in [{{}}, {{}}]", c.name, c.value, c.lo, c.hi);
-    }}
-    let info = RunInfo {{
-        strategy: "sequenced",
-        order: &order,
-        wall_s: t.elapsed().as_secs_f64(),
-        iterations: outcome.stages.iter().map(|s| s.iterations).sum(),
-        stages: &outcome.stages,
-        message: None,
-        maximize: {lib}::MAXIMIZE,
-    }};
-    match write_all(std::path::Path::new(&out), &problem, sol, report, &info) {{
-        Ok(w) => println!("wrote {{}}", w.solution_json.display()),
-        Err(e) => {{
-            eprintln!("error: {{e}}");
-            return ExitCode::from(1);
-        }}
-    }}
-    if report.verified {{
-        ExitCode::SUCCESS
-    }} else {{
-        ExitCode::from(3)
-    }}
-}}
-
-fn usage() -> ExitCode {{
-    eprintln!("{{USAGE}}");
-    ExitCode::from(2)
+fn main() -> std::process::ExitCode {{
+    tgx_runtime::pipeline::binary_main({lib}::job_from_json)
 }}
 "#
     )

@@ -234,3 +234,29 @@ pub fn problem(ir: &ir::Model, data: &Instance) -> Result<Problem, Error> {
 pub fn problem_from_data(ir: &ir::Model, data: &Data) -> Result<Problem, Error> {
     spec(ir)?.instantiate(data).map_err(Error::Data)
 }
+
+/// The job every front door solves for a checked model and its data: the
+/// problem of [`Options::default`] and, when the epigraph form applies, the
+/// model as written ([`Options::as_written`]) to judge the answer on.
+pub fn job(ir: &ir::Model, data: &Instance) -> Result<tgx_runtime::pipeline::Job, Error> {
+    job_from_data(ir, &data_of(ir, data))
+}
+
+/// [`job`] for a runtime data set.
+pub fn job_from_data(ir: &ir::Model, data: &Data) -> Result<tgx_runtime::pipeline::Job, Error> {
+    let problem = spec(ir)?.instantiate(data).map_err(Error::Data)?;
+    let judge = if tgx_lang::epigraph::apply(ir).applied() {
+        Some(
+            spec_with(ir, Options::as_written())?
+                .instantiate(data)
+                .map_err(Error::Data)?,
+        )
+    } else {
+        None
+    };
+    Ok(tgx_runtime::pipeline::Job {
+        problem,
+        judge,
+        maximize: ir.objective.sense == ir::Sense::Maximize,
+    })
+}

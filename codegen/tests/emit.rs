@@ -14,22 +14,24 @@ fn model(name: &str) -> tgx_lang::ir::Model {
     check_source(&src).unwrap_or_else(|d| panic!("{name}: {d:?}"))
 }
 
+/// Every catalog model (`examples/*.tgx`, discovered from the directory).
+fn catalog() -> Vec<String> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("examples/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "tgx"))
+        .filter_map(|p| Some(p.file_stem()?.to_string_lossy().into_owned()))
+        .collect();
+    names.sort();
+    names
+}
+
 #[test]
 fn snapshots_of_generated_code() {
-    for name in [
-        "fast_cemtspfn_1",
-        "fast_cemtspfn_2",
-        "dtsp",
-        "itsp",
-        "op",
-        "battery",
-        "unicycle_camera",
-        "fast_tsp_dwell",
-        "op_nbd",
-        "cetsp",
-        "ktsp",
-        "dynamic_tsp",
-    ] {
+    let names = catalog();
+    assert!(names.len() >= 13, "{names:?}");
+    for name in names {
         let file = format!("examples/{name}.tgx");
         let m = model(&file);
         let src = emit::model_source(&m).unwrap_or_else(|e| panic!("{file}: {e}"));
@@ -42,8 +44,9 @@ fn snapshots_of_generated_code() {
 
 #[test]
 fn code_size_does_not_depend_on_the_data() {
-    // The emitter never sees the data: the same source serves 11 and 80
-    // cities; the data is read and families are iterated at run time.
+    // The emitter never sees the data: one source serves 11 and 80 cities;
+    // the data is read and families are iterated at run time by the
+    // instantiation tables, which the tape backend shares.
     let m = model("examples/fast_cemtspfn_2.tgx");
     let t = std::time::Instant::now();
     let a = emit::model_source(&m).expect("emit");
@@ -53,6 +56,23 @@ fn code_size_does_not_depend_on_the_data() {
     let b = emit::model_source(&m).expect("emit");
     assert_eq!(a, b, "emission is deterministic");
     assert!(lines > 100 && lines < 20_000, "{lines}");
+    let spec = tgx_codegen::tape::spec(&m).expect("spec");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (file, cities) in [
+        ("examples/data/fast_cemtspfn_2.json", 11),
+        ("bench/data/fcemtspfn/fc80.json", 80),
+    ] {
+        let text = std::fs::read_to_string(root.join(file)).expect("data");
+        let data = tgx_runtime::tgraph::Data::from_json_str(&text).expect("json");
+        let p = spec.instantiate(&data).expect("instantiates");
+        let n: usize = p
+            .sets
+            .iter()
+            .filter(|f| f.role == tgx_runtime::tgraph::SetRole::City)
+            .map(|f| f.members.len())
+            .sum();
+        assert_eq!(n, cities, "{file}");
+    }
 }
 
 #[test]

@@ -23,6 +23,7 @@ fn main() {
     }
     let mut all = String::new();
     let mut registry = String::from("/// A generated model's problem constructor.\npub type ProblemFn = fn(&::tgx_runtime::tgraph::Data) -> Result<::tgx_runtime::tgraph::Problem, ::tgx_runtime::tgraph::DataError>;\n/// (model file, problem constructor) of every generated model.\npub const GENERATED: &[(&str, ProblemFn)] = &[\n");
+    let mut jobs = String::from("/// A generated model's job constructor (the job every front door solves).\npub type JobFn = fn(&str) -> Result<::tgx_runtime::pipeline::Job, ::tgx_runtime::tgraph::DataError>;\n/// (model file, `job_from_json`) of every generated model.\npub const JOBS: &[(&str, JobFn)] = &[\n");
     let mut skipped = String::from("/// Models the emitter does not support yet, with the reason.\npub const SKIPPED: &[(&str, &str)] = &[\n");
     for (k, (dir, f)) in files.iter().enumerate() {
         let rel = format!(
@@ -48,6 +49,7 @@ fn main() {
                     path.display().to_string()
                 );
                 let _ = writeln!(registry, "    ({rel:?}, m{k}::{module}::problem),");
+                let _ = writeln!(jobs, "    ({rel:?}, m{k}::{module}::job_from_json),");
                 println!("cargo:rerun-if-changed={}", f.display());
             }
             Err(e) => {
@@ -58,8 +60,10 @@ fn main() {
         }
     }
     registry.push_str("];\n");
+    jobs.push_str("];\n");
     skipped.push_str("];\n");
     all.push_str(&registry);
+    all.push_str(&jobs);
     all.push_str(&skipped);
     let _ = std::fs::write(out.join("all.rs"), all);
 }

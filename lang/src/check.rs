@@ -30,7 +30,7 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
     let t0 = match &m.time.t0 {
         TimeEnd::Fixed(k) => inst
             .params(&k.params, &[])
-            .and_then(|p| g.eval(k.expr, &[], &p).ok())
+            .and_then(|p| crate::sub::eval(&g, k.expr, &[], &p))
             .unwrap_or(0.0),
         TimeEnd::Free { .. } => 0.0,
     };
@@ -66,6 +66,8 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
         };
         let mut unknown = false;
         let mut members = Vec::new();
+        let mut poly_diags: Vec<Diagnostic> = Vec::new();
+        let mut poly_more = 0usize;
         // one tape for every number the shape and window need
         let mut outs = crate::lower::shape_exprs(&s.shape);
         if let Some((a, b)) = s.window {
@@ -73,21 +75,37 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
         }
         let pos: std::collections::HashMap<ExprId, usize> =
             outs.iter().enumerate().map(|(k, e)| (*e, k)).collect();
-        let tape = tgx_sym::Tape::compile(&g, &outs);
+        let small = crate::sub::extract(&g, &outs);
+        let tape = tgx_sym::Tape::compile(&small.graph, &small.roots);
         let mut ws = tgx_sym::Workspace::new();
         let mut vals = vec![0.0; outs.len()];
         for v in lo..=hi {
             if let Some(l) = s.index {
                 loop_values[l] = v;
             }
-            let Some(params) = inst.params(&s.params, &loop_values) else {
+            let params = inst.params(&s.params, &loop_values);
+            // polygons first: a data-sized vertex table needs no kernel
+            // params (its kernel's vertex loop is not open here)
+            if poly_diags.len() <= MAX_POLYGON_REPORTS {
+                let pev = |e: &ExprId| crate::sub::eval(&g, *e, &vars, params.as_ref()?);
+                let what = format!("the polygon of `{}`", member_name(m, sid, v));
+                for pv in data_polygons(&s.shape, &g, &pev, inst, &loop_values) {
+                    if let Some(d) = polygon_diagnostic(&pv, span, &what, false) {
+                        poly_diags
+                            .push(d.with_note(format!("with this data, at t = {}", fmt_num(t0))));
+                    }
+                }
+            } else {
+                poly_more += 1;
+            }
+            let Some(params) = params else {
                 continue;
             };
             let fast = tape.eval(&mut ws, &vars, &params, &mut vals).is_ok();
             let ev = |e: &ExprId| -> Option<f64> {
                 match (fast, pos.get(e)) {
                     (true, Some(&k)) => Some(vals[k]),
-                    _ => g.eval(*e, &vars, &params).ok(),
+                    _ => crate::sub::eval(&g, *e, &vars, &params),
                 }
             };
             let shape = match to_shape(&s.shape, &ev) {
@@ -105,8 +123,9 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
                     continue;
                 }
                 None => {
+                    // keep going: the polygon checks above need every member
                     unknown = true;
-                    break;
+                    continue;
                 }
             };
             let window = s.window.and_then(|(a, b)| Some((ev(&a)?, ev(&b)?)));
@@ -120,6 +139,15 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
                 window,
             });
         }
+        if poly_more > 0 {
+            if let Some(d) = poly_diags.pop() {
+                poly_diags.push(d.with_note(format!(
+                    "and possibly more among the other {poly_more} members of `{}`",
+                    s.name
+                )));
+            }
+        }
+        out.extend(poly_diags);
         if unknown && s.role == Role::City {
             out.push(
                 Diagnostic::warning(
@@ -170,6 +198,68 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
     for (_, cities, forbids) in &mut groups {
         pairwise(m, cities, set_spans, &mut out);
         containment(m, cities, forbids, set_spans, &mut out);
+    }
+    out
+}
+
+/// Polygon members of one set checked one by one; the rest are counted.
+const MAX_POLYGON_REPORTS: usize = 3;
+
+/// The vertex lists, with this data, of the polygons in `shape` whose
+/// vertices come from data (literal ones are checked when lowering).
+fn data_polygons(
+    shape: &SetShape,
+    g: &Graph,
+    ev: &dyn Fn(&ExprId) -> Option<f64>,
+    inst: &Instance,
+    loop_values: &[i64],
+) -> Vec<Vec<[f64; 2]>> {
+    let mut out = Vec::new();
+    match shape {
+        SetShape::Polygon { vertices } => {
+            let literal = vertices
+                .iter()
+                .all(|[x, y]| g.as_const(*x).is_some() && g.as_const(*y).is_some());
+            if !literal {
+                let v: Option<Vec<[f64; 2]>> = vertices
+                    .iter()
+                    .map(|[x, y]| Some([ev(x)?, ev(y)?]))
+                    .collect();
+                out.extend(v);
+            }
+        }
+        SetShape::PolygonTable {
+            data,
+            prefix,
+            vertex,
+        } => {
+            let Some(n) = inst.data.get(*data).and_then(|d| d.shape.get(prefix.len())) else {
+                return out;
+            };
+            let refs: Vec<ParamRef> = (0..*n as i64)
+                .flat_map(|k| {
+                    (0..2).map(move |c| {
+                        let mut index = prefix.clone();
+                        index.push(IndexTerm {
+                            var: None,
+                            size: None,
+                            offset: k,
+                        });
+                        index.push(IndexTerm::constant(c));
+                        ParamRef::Data { data: *data, index }
+                    })
+                })
+                .collect();
+            let _ = vertex;
+            if let Some(vals) = inst.params(&refs, loop_values) {
+                out.push(vals.chunks(2).map(|p| [p[0], p[1]]).collect());
+            }
+        }
+        SetShape::Union(a, b) | SetShape::Intersect(a, b) | SetShape::Minus(a, b) => {
+            out.extend(data_polygons(a, g, ev, inst, loop_values));
+            out.extend(data_polygons(b, g, ev, inst, loop_values));
+        }
+        _ => {}
     }
     out
 }
@@ -447,5 +537,79 @@ fn bbox(s: &Shape) -> (Vec<f64>, Vec<f64>) {
             )
         }
         Shape::Box { lo, hi } => (lo.clone(), hi.clone()),
+    }
+}
+
+/// `[[x1, y1], [x2, y2], ...]` as written in a model.
+fn fmt_vertices(v: &[[f64; 2]]) -> String {
+    let p: Vec<String> = v
+        .iter()
+        .map(|[x, y]| format!("[{}, {}]", fmt_num(*x), fmt_num(*y)))
+        .collect();
+    format!("[{}]", p.join(", "))
+}
+
+/// The diagnostic for a polygon's vertex list `v` (docs/SYNTAX.md:
+/// `polygon(V)` is convex with its vertices counter-clockwise), if any:
+///
+/// * `W0154` clockwise, when `fixable` (literal vertices: the caller uses
+///   them reversed), else `E0123` (vertices from data: the data must be
+///   fixed — a clockwise polygon is an empty set);
+/// * `E0121` not convex (with its convex hull in the help);
+/// * `E0122` degenerate (a repeated vertex, zero area).
+///
+/// `what` names it (`this polygon`, `the polygon of `P[2]``).
+pub fn polygon_diagnostic(
+    v: &[[f64; 2]],
+    span: Span,
+    what: &str,
+    fixable: bool,
+) -> Option<Diagnostic> {
+    let ccw = || {
+        let mut r = v.to_vec();
+        r.reverse();
+        fmt_vertices(&r)
+    };
+    match geom::polygon_kind(v) {
+        geom::PolygonKind::Ccw => None,
+        geom::PolygonKind::Cw if fixable => Some(
+            Diagnostic::warning(
+                "W0154",
+                format!("the vertices of {what} are clockwise; they are used in reverse order"),
+                span,
+                "clockwise",
+            )
+            .with_note("`polygon(V)` takes its vertices counter-clockwise: clockwise, it would be an empty set")
+            .with_help(format!("list them counter-clockwise: `polygon({})`", ccw())),
+        ),
+        geom::PolygonKind::Cw => Some(
+            Diagnostic::error("E0123", format!("the vertices of {what} are clockwise"), span, "clockwise with this data")
+                .with_note("`polygon(V)` takes its vertices counter-clockwise: clockwise, it is an empty set")
+                .with_help(format!("list them counter-clockwise in the data: {}", ccw())),
+        ),
+        geom::PolygonKind::NonConvex { at } => {
+            let label = match at {
+                Some(k) => format!(
+                    "turns the other way at vertex {} ({}, {})",
+                    k + 1,
+                    fmt_num(v[k][0]),
+                    fmt_num(v[k][1])
+                ),
+                None => "its boundary winds around more than once".to_string(),
+            };
+            let hull = geom::convex_hull(v);
+            Some(
+                Diagnostic::error("E0121", format!("{what} is not convex"), span, label)
+                    .with_note("`polygon(V)` must be convex (its membership test is one half-plane per edge)")
+                    .with_help(format!(
+                        "write it as a union of convex parts (`polygon(A) union polygon(B)`), or use its convex hull `polygon({})`",
+                        fmt_vertices(&hull)
+                    )),
+            )
+        }
+        geom::PolygonKind::Degenerate(why) => Some(
+            Diagnostic::error("E0122", format!("{what} is degenerate: {why}"), span, "degenerate polygon")
+                .with_help("a polygon needs at least 3 distinct vertices enclosing an area, listed counter-clockwise"),
+        ),
     }
 }

@@ -26,7 +26,7 @@
 //! Semantic checks (owned by the resolve/check/lower passes) use codes from
 //! `E0100` upward and document them next to the code that emits them.
 
-use crate::span::{floor_char_boundary, line_col, Span};
+use crate::span::{ceil_char_boundary, floor_char_boundary, LineIndex, Span};
 use std::fmt::Write as _;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -170,11 +170,12 @@ pub fn render(diags: &[Diagnostic], file_name: &str, source: &str) -> String {
 /// [`render`] with optional ANSI colour (for a terminal).
 pub fn render_styled(diags: &[Diagnostic], file_name: &str, source: &str, style: Style) -> String {
     let mut out = String::new();
+    let ix = LineIndex::new(source);
     for (k, d) in diags.iter().enumerate() {
         if k > 0 {
             out.push('\n');
         }
-        render_one(&mut out, d, file_name, source, style);
+        render_one(&mut out, d, file_name, source, &ix, style);
     }
     out
 }
@@ -199,15 +200,27 @@ fn clamp(span: Span, source: &str) -> Span {
     Span { start, end }
 }
 
-/// Byte range of the line containing `pos` (without the newline).
-fn line_bounds(source: &str, pos: usize) -> (usize, usize) {
-    let start = source[..pos].rfind('\n').map(|i| i + 1).unwrap_or(0);
-    let end = source[pos..]
-        .find('\n')
-        .map(|i| pos + i)
-        .unwrap_or(source.len());
-    (start, end)
+/// Byte range of the line containing `pos` (without the newline), looked
+/// for at most `reach` bytes either side of `pos`; the flags tell whether
+/// the line goes on beyond the range (a long line is shown as a window, so
+/// it need not be scanned whole for every diagnostic).
+fn line_bounds(source: &str, pos: usize, reach: usize) -> (usize, usize, bool, bool) {
+    let lo = floor_char_boundary(source, pos.saturating_sub(reach));
+    let hi = ceil_char_boundary(source, pos.saturating_add(reach));
+    let (start, cut_pre) = match source[lo..pos].rfind('\n') {
+        Some(i) => (lo + i + 1, false),
+        None => (lo, lo > 0),
+    };
+    let (end, cut_post) = match source[pos..hi].find('\n') {
+        Some(i) => (pos + i, false),
+        None => (hi, hi < source.len()),
+    };
+    (start, end, cut_pre, cut_post)
 }
+
+/// Bytes either side of a label that a source line is scanned for: enough
+/// for [`MAX_LINE`] chars of up to 4 bytes, and labels nearby.
+const LINE_REACH: usize = 16 * MAX_LINE;
 
 /// Display text for a source line: tabs become 4 spaces, control chars a
 /// replacement char, a trailing `\r` dropped. Returns the text and, for each
@@ -245,7 +258,14 @@ fn col_of(cols: &[(usize, usize)], byte: usize) -> usize {
     }
 }
 
-fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, style: Style) {
+fn render_one(
+    out: &mut String,
+    d: &Diagnostic,
+    file_name: &str,
+    source: &str,
+    ix: &LineIndex<'_>,
+    style: Style,
+) {
     let p = Paint(style);
     let sev_color = match d.severity {
         Severity::Error => "1;31",
@@ -260,16 +280,13 @@ fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, s
         p.wrap("1", &format!(": {}", d.message))
     );
     let primary = clamp(d.primary.span, source);
-    let (line, col) = line_col(source, primary.start);
+    let (line, col) = ix.line_col(primary.start);
     // Labels: primary first, then secondary; grouped by line.
     let mut labels: Vec<(Span, &str, bool)> = vec![(primary, d.primary.message.as_str(), true)];
     for s in &d.secondary {
         labels.push((clamp(s.span, source), s.message.as_str(), false));
     }
-    let mut lines: Vec<usize> = labels
-        .iter()
-        .map(|(s, _, _)| line_col(source, s.start).0)
-        .collect();
+    let mut lines: Vec<usize> = labels.iter().map(|(s, _, _)| ix.line(s.start)).collect();
     lines.sort_unstable();
     lines.dedup();
     let width = lines.last().copied().unwrap_or(line).to_string().len();
@@ -290,25 +307,23 @@ fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, s
         }
         prev_line = Some(ln);
         // Byte start of this line: take it from any label on the line.
-        let Some(&(first_span, _, _)) = labels
-            .iter()
-            .find(|(s, _, _)| line_col(source, s.start).0 == ln)
+        let Some(&(first_span, _, _)) = labels.iter().find(|(s, _, _)| ix.line(s.start) == ln)
         else {
             continue;
         };
-        let (ls, le) = line_bounds(source, first_span.start);
+        let (ls, le, cut_pre, cut_post) = line_bounds(source, first_span.start, LINE_REACH);
         let (text, cols) = display_line(&source[ls..le]);
         // Primary label first on each line, then secondaries in order.
         let mut on_line: Vec<&(Span, &str, bool)> = labels
             .iter()
-            .filter(|(s, _, _)| line_col(source, s.start).0 == ln)
+            .filter(|(s, _, _)| ix.line(s.start) == ln)
             .collect();
         on_line.sort_by_key(|(s, _, prim)| (!*prim, s.start));
         // Very long lines are shown as a window around the first label.
         let total = text.chars().count();
         let anchor = on_line
             .first()
-            .map(|(s, _, _)| col_of(&cols, s.start - ls))
+            .map(|(s, _, _)| col_of(&cols, s.start.saturating_sub(ls)))
             .unwrap_or(0);
         let (ws, we) = if total > MAX_LINE {
             let ws = anchor.saturating_sub(MAX_LINE / 3);
@@ -316,8 +331,8 @@ fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, s
         } else {
             (0, total)
         };
-        let pre = if ws > 0 { "..." } else { "" };
-        let post = if we < total { "..." } else { "" };
+        let pre = if ws > 0 || cut_pre { "..." } else { "" };
+        let post = if we < total || cut_post { "..." } else { "" };
         let shown: String = text.chars().skip(ws).take(we - ws).collect();
         let _ = writeln!(
             out,
@@ -326,9 +341,9 @@ fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, s
             format!("{pre}{shown}{post}").trim_end()
         );
         for (s, msg, prim) in on_line {
-            let c0 = col_of(&cols, s.start - ls).clamp(ws, we);
+            let c0 = col_of(&cols, s.start.saturating_sub(ls)).clamp(ws, we);
             let send = s.end.min(le).max(s.start);
-            let c1 = col_of(&cols, send - ls).clamp(ws, we);
+            let c1 = col_of(&cols, send.saturating_sub(ls)).clamp(ws, we);
             let n = c1.saturating_sub(c0).max(1);
             let c0 = c0 - ws + pre.len();
             let mark = if *prim { "^" } else { "-" };
@@ -365,20 +380,33 @@ fn render_one(out: &mut String, d: &Diagnostic, file_name: &str, source: &str, s
 /// `secondary` (array of `{line, column, end_line, end_column, byte_start,
 /// byte_end, label}`).
 pub fn to_json(diags: &[Diagnostic], file_name: &str, source: &str) -> String {
-    serde_json::Value::Array(
-        diags
-            .iter()
-            .map(|d| to_json_value(d, file_name, source))
-            .collect(),
-    )
-    .to_string()
+    serde_json::Value::Array(to_json_values(diags, file_name, source)).to_string()
 }
 
-fn loc_json(span: Span, source: &str, label: &str) -> serde_json::Map<String, serde_json::Value> {
+/// The elements of [`to_json`], one per diagnostic (the source's line
+/// index is built once).
+pub fn to_json_values(
+    diags: &[Diagnostic],
+    file_name: &str,
+    source: &str,
+) -> Vec<serde_json::Value> {
+    let ix = LineIndex::new(source);
+    diags
+        .iter()
+        .map(|d| json_value(d, file_name, source, &ix))
+        .collect()
+}
+
+fn loc_json(
+    span: Span,
+    source: &str,
+    ix: &LineIndex<'_>,
+    label: &str,
+) -> serde_json::Map<String, serde_json::Value> {
     use serde_json::Value;
     let s = clamp(span, source);
-    let (line, column) = line_col(source, s.start);
-    let (end_line, end_column) = line_col(source, s.end);
+    let (line, column) = ix.line_col(s.start);
+    let (end_line, end_column) = ix.line_col(s.end);
     let mut m = serde_json::Map::new();
     m.insert("line".into(), Value::from(line));
     m.insert("column".into(), Value::from(column));
@@ -390,15 +418,25 @@ fn loc_json(span: Span, source: &str, label: &str) -> serde_json::Map<String, se
     m
 }
 
-/// One diagnostic as a JSON object (see [`to_json`]).
+/// One diagnostic as a JSON object (see [`to_json`]; for many, use
+/// [`to_json_values`]).
 pub fn to_json_value(d: &Diagnostic, file_name: &str, source: &str) -> serde_json::Value {
+    json_value(d, file_name, source, &LineIndex::new(source))
+}
+
+fn json_value(
+    d: &Diagnostic,
+    file_name: &str,
+    source: &str,
+    ix: &LineIndex<'_>,
+) -> serde_json::Value {
     use serde_json::Value;
     let mut m = serde_json::Map::new();
     m.insert("file".into(), Value::from(file_name));
     m.insert("severity".into(), Value::from(d.severity.as_str()));
     m.insert("code".into(), Value::from(d.code));
     m.insert("message".into(), Value::from(d.message.as_str()));
-    m.extend(loc_json(d.primary.span, source, &d.primary.message));
+    m.extend(loc_json(d.primary.span, source, ix, &d.primary.message));
     m.insert(
         "help".into(),
         d.help.as_deref().map(Value::from).unwrap_or(Value::Null),
@@ -412,7 +450,7 @@ pub fn to_json_value(d: &Diagnostic, file_name: &str, source: &str) -> serde_jso
         Value::Array(
             d.secondary
                 .iter()
-                .map(|l| Value::Object(loc_json(l.span, source, &l.message)))
+                .map(|l| Value::Object(loc_json(l.span, source, ix, &l.message)))
                 .collect(),
         ),
     );

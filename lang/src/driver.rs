@@ -52,19 +52,23 @@ impl Outcome {
         out
     }
 
+    /// What `tgxc check --message-format json` prints (docs/SYNTAX.md): one
+    /// JSON array of every diagnostic, model first, then data file (see
+    /// [`diag::to_json`]); empty for a good model. The summary of a good
+    /// model is [`Summary::to_json`].
+    pub fn to_json(&self) -> serde_json::Value {
+        self.diagnostics_json()
+    }
+
     /// All diagnostics as one JSON array (see [`diag::to_json`]).
     pub fn diagnostics_json(&self) -> serde_json::Value {
-        let mut v: Vec<serde_json::Value> = self
-            .diags
-            .iter()
-            .map(|d| diag::to_json_value(d, &self.model_source.name, &self.model_source.text))
-            .collect();
+        let mut v = diag::to_json_values(
+            &self.diags,
+            &self.model_source.name,
+            &self.model_source.text,
+        );
         if let Some(ds) = &self.data_source {
-            v.extend(
-                self.data_diags
-                    .iter()
-                    .map(|d| diag::to_json_value(d, &ds.name, &ds.text)),
-            );
+            v.extend(diag::to_json_values(&self.data_diags, &ds.name, &ds.text));
         }
         serde_json::Value::Array(v)
     }

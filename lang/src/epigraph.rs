@@ -461,11 +461,13 @@ fn objective_integrals(m: &mut Model, notes: &mut Vec<String>) -> Vec<IntegralId
 
 /// Whether `e` has a nonsmooth op or a norm `sqrt(Σ e_j²)`.
 fn has_nonsmooth(g: &Graph, e: ExprId) -> bool {
-    g.reachable(&[e]).into_iter().any(|id| match *g.node(id) {
-        Node::Unary(Op::Sqrt, a) => is_sum_of_squares(g, a),
-        Node::Unary(op, _) | Node::Binary(op, _, _) => !op.is_smooth(),
-        _ => false,
-    })
+    crate::sub::reachable(g, &[e])
+        .into_iter()
+        .any(|id| match *g.node(id) {
+            Node::Unary(Op::Sqrt, a) => is_sum_of_squares(g, a),
+            Node::Unary(op, _) | Node::Binary(op, _, _) => !op.is_smooth(),
+            _ => false,
+        })
 }
 
 /// Splits `c·e` into nonsmooth terms and a rest along sums, differences,
@@ -565,7 +567,7 @@ fn flatten_max(g: &Graph, e: ExprId, out: &mut Vec<ExprId>) {
 /// vector `w[..]`, `epi_w[1]` for one component, else `epi<j+1>`.
 fn aux_name(m: &Model, g: &Graph, t: ExprId, j: usize) -> String {
     let lay = m.layout;
-    let deps = g.var_deps(t);
+    let deps = crate::sub::var_deps(g, &[t]);
     let names: Option<Vec<&str>> = deps
         .iter()
         .map(|&s| {

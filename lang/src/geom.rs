@@ -658,6 +658,128 @@ fn jacobi_eigen(n: usize, m: &[f64]) -> (Vec<f64>, Vec<f64>) {
     ((0..n).map(|i| a[i * n + i]).collect(), v)
 }
 
+/// What a polygon's vertex list is, for `polygon(V)` (convex,
+/// counter-clockwise, per docs/SYNTAX.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum PolygonKind {
+    /// Convex, counter-clockwise: fine.
+    Ccw,
+    /// Convex, clockwise: the same set with the vertices reversed.
+    Cw,
+    /// Not convex: the turn at vertex `at` (0-based) goes the other way, or
+    /// (`at == None`) the boundary winds more than once around.
+    NonConvex { at: Option<usize> },
+    /// Fewer than 3 vertices, a repeated vertex, or zero area.
+    Degenerate(String),
+}
+
+/// Classifies a polygon's vertex list (2-D points in order, the last edge
+/// closing back to the first). Collinear consecutive vertices are allowed.
+pub fn polygon_kind(v: &[[f64; 2]]) -> PolygonKind {
+    let n = v.len();
+    if n < 3 {
+        return PolygonKind::Degenerate(format!("it has {n} vertices, at least 3 are needed"));
+    }
+    if v.iter().flatten().any(|x| !x.is_finite()) {
+        return PolygonKind::Degenerate("a vertex is not a finite number".into());
+    }
+    // repeated vertices (any two, not only neighbours): sort by coordinates
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        v[a][0]
+            .total_cmp(&v[b][0])
+            .then(v[a][1].total_cmp(&v[b][1]))
+    });
+    for w in order.windows(2) {
+        if v[w[0]] == v[w[1]] {
+            let (a, b) = (w[0].min(w[1]), w[0].max(w[1]));
+            return PolygonKind::Degenerate(format!(
+                "vertex {} repeats vertex {} ({}, {})",
+                b + 1,
+                a + 1,
+                v[a][0],
+                v[a][1]
+            ));
+        }
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in v {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let scale = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let eps = TOL * scale * scale;
+    let edge = |k: usize| {
+        let (a, b) = (v[k], v[(k + 1) % n]);
+        [b[0] - a[0], b[1] - a[1]]
+    };
+    let mut area2 = 0.0;
+    for k in 0..n {
+        let (a, b) = (v[k], v[(k + 1) % n]);
+        area2 += a[0] * b[1] - a[1] * b[0];
+    }
+    if area2.abs() <= eps {
+        return PolygonKind::Degenerate("its area is zero (the vertices are collinear)".into());
+    }
+    let sign = area2.signum();
+    let mut turning = 0.0;
+    for k in 0..n {
+        let (e1, e2) = (edge(k), edge((k + 1) % n));
+        let cross = e1[0] * e2[1] - e1[1] * e2[0];
+        let dot = e1[0] * e2[0] + e1[1] * e2[1];
+        if cross * sign < -eps {
+            return PolygonKind::NonConvex {
+                at: Some((k + 1) % n),
+            };
+        }
+        turning += cross.atan2(dot);
+    }
+    // a convex polygon turns once around; a star (pentagram) twice
+    if (turning.abs() - 2.0 * std::f64::consts::PI).abs() > 1e-6 {
+        return PolygonKind::NonConvex { at: None };
+    }
+    if sign > 0.0 {
+        PolygonKind::Ccw
+    } else {
+        PolygonKind::Cw
+    }
+}
+
+/// The convex hull of points, counter-clockwise, without collinear points
+/// (Andrew's monotone chain).
+pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p: Vec<[f64; 2]> = points.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let pts: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in pts {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -816,5 +938,44 @@ mod tests {
         assert!(bx([1., 0.], [0., 1.]).validate().is_err());
         assert!(Shape::ellipse([0., 0.], 0., 1., 0.).validate().is_err());
         assert!(Shape::ellipse([0., 0.], 1., 1., 0.).validate().is_ok());
+    }
+
+    #[test]
+    fn polygon_kinds() {
+        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert_eq!(polygon_kind(&sq), PolygonKind::Ccw);
+        let mut cw = sq;
+        cw.reverse();
+        assert_eq!(polygon_kind(&cw), PolygonKind::Cw);
+        // a collinear middle vertex is still convex
+        let tri = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 1.0]];
+        assert_eq!(polygon_kind(&tri), PolygonKind::Ccw);
+        let dart = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.5], [1.0, 2.0]];
+        assert_eq!(polygon_kind(&dart), PolygonKind::NonConvex { at: Some(2) });
+        let star: Vec<[f64; 2]> = (0..5)
+            .map(|k| {
+                let a = std::f64::consts::PI * 0.8 * k as f64;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        assert_eq!(polygon_kind(&star), PolygonKind::NonConvex { at: None });
+        assert!(matches!(
+            polygon_kind(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]),
+            PolygonKind::Degenerate(m) if m.contains("area is zero")
+        ));
+        assert_eq!(
+            polygon_kind(&[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]),
+            PolygonKind::Degenerate("vertex 3 repeats vertex 1 (0, 0)".into())
+        );
+        assert!(matches!(
+            polygon_kind(&[[0.0, 0.0], [1.0, 0.0]]),
+            PolygonKind::Degenerate(_)
+        ));
+    }
+
+    #[test]
+    fn hull_of_a_dart_is_its_triangle() {
+        let dart = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.5], [1.0, 2.0]];
+        assert_eq!(convex_hull(&dart), vec![[0.0, 0.0], [2.0, 0.0], [1.0, 2.0]]);
     }
 }

@@ -20,4 +20,5 @@ pub mod epigraph;
 pub mod geom;
 pub mod ir;
 pub mod lower;
+pub mod sub;
 pub mod summary;

@@ -215,7 +215,11 @@ struct Lowerer<'a> {
     path: Vec<PathConstraint>,
     sets: Vec<SetFamily>,
     set_spans: Vec<Span>,
+    /// Per set declaration, in order: whether it declares a family.
+    set_family_decl: Vec<bool>,
     functionals: Vec<Functional>,
+    /// `functionals` by (set, member, loops), for deduplication.
+    functional_index: HashMap<(SetId, IndexTerm, Vec<LoopId>), Vec<usize>>,
     integrals: Vec<Integral>,
     reductions: Vec<Reduction>,
     constraints: Vec<EndConstraint>,
@@ -268,6 +272,9 @@ pub fn did_you_mean<'c>(
         .map(|(_, c)| c)
 }
 
+/// States without dynamics reported one by one; the rest get one error.
+const MAX_MISSING_DYNAMICS: usize = 20;
+
 const FUNCTIONALS: &[&str] = &["T", "D", "W", "R", "S"];
 const SHAPES: &[&str] = &["disk", "ball", "ellipse", "box", "polygon", "halfspace"];
 const NORMS: &[&str] = &["norm", "norm1", "norm2", "norminf"];
@@ -307,7 +314,16 @@ impl<'a> Lowerer<'a> {
             path: Vec::new(),
             sets: Vec::new(),
             set_spans: Vec::new(),
+            set_family_decl: file
+                .items
+                .iter()
+                .filter_map(|item| match &item.kind {
+                    ast::ItemKind::Set(sd) => Some(!sd.family.is_empty()),
+                    _ => None,
+                })
+                .collect(),
             functionals: Vec::new(),
+            functional_index: HashMap::new(),
             integrals: Vec::new(),
             reductions: Vec::new(),
             constraints: Vec::new(),
@@ -499,21 +515,41 @@ impl<'a> Lowerer<'a> {
                 }
             }
         }
-        for k in 0..self.states.len() {
-            if self.dynamics[k].is_none() {
-                let v = &self.states[k];
+        let missing: Vec<usize> = (0..self.states.len())
+            .filter(|&k| self.dynamics[k].is_none())
+            .collect();
+        for (n, &k) in missing.iter().enumerate() {
+            let v = &self.states[k];
+            if n == MAX_MISSING_DYNAMICS && missing.len() > MAX_MISSING_DYNAMICS + 1 {
+                // one diagnostic for the rest, not 200 000
+                let rest = missing.len() - n;
+                let last = &self.states[missing[missing.len() - 1]];
                 let d = err(
                     "E0106",
-                    format!("state `{}` has no dynamics", v.name),
+                    format!(
+                        "{rest} more states have no dynamics (`{}` to `{}`)",
+                        v.name, last.name
+                    ),
                     v.span,
-                    "declared here",
+                    "the first of them",
                 )
-                .with_help(format!(
-                    "add `{}' = ...` to a `dynamics` block, or declare it as a `control`",
-                    v.name
-                ));
+                .with_help(
+                    "give each state an equation `x' = ...` in a `dynamics` block, or declare them as `control`s",
+                );
                 self.emit(d);
+                break;
             }
+            let d = err(
+                "E0106",
+                format!("state `{}` has no dynamics", v.name),
+                v.span,
+                "declared here",
+            )
+            .with_help(format!(
+                "add `{}' = ...` to a `dynamics` block, or declare it as a `control`",
+                v.name
+            ));
+            self.emit(d);
         }
         // sets
         let mut set_id = 0;
@@ -1226,7 +1262,7 @@ impl<'a> Lowerer<'a> {
                     ));
                 }
                 let lslots: Vec<u32> = (0..self.label_dim).map(|k| self.layout.label(k)).collect();
-                let deps = self.g.var_deps_many(&comps);
+                let deps = crate::sub::var_deps(&self.g, &comps);
                 if deps.iter().any(|d| lslots.contains(d)) {
                     self.emit(err(
                         "E0107",
@@ -1844,7 +1880,7 @@ impl<'a> Lowerer<'a> {
         let moving = match &shape {
             Some(s) => shape_exprs(s)
                 .iter()
-                .any(|e| self.g.var_deps(*e).contains(&tslot)),
+                .any(|e| crate::sub::var_deps(&self.g, &[*e]).contains(&tslot)),
             None => false,
         };
         let s = &mut self.sets[id];
@@ -2092,9 +2128,28 @@ impl<'a> Lowerer<'a> {
                             ));
                             return None;
                         }
-                        Some(SetShape::Polygon {
-                            vertices: c.chunks(2).map(|p| [p[0], p[1]]).collect(),
-                        })
+                        let mut vertices: Vec<[ExprId; 2]> =
+                            c.chunks(2).map(|p| [p[0], p[1]]).collect();
+                        // literal vertices: orientation, convexity and
+                        // degeneracy now; a clockwise list is reversed
+                        let known: Option<Vec<[f64; 2]>> = vertices
+                            .iter()
+                            .map(|[x, y]| Some([self.g.as_const(*x)?, self.g.as_const(*y)?]))
+                            .collect();
+                        if let Some(v) = known {
+                            if let Some(d) = crate::check::polygon_diagnostic(
+                                &v,
+                                args[0].span,
+                                "this polygon",
+                                true,
+                            ) {
+                                if d.code == "W0154" {
+                                    vertices.reverse();
+                                }
+                                self.emit(d);
+                            }
+                        }
+                        Some(SetShape::Polygon { vertices })
                     }
                 }
             }
@@ -2225,16 +2280,7 @@ impl<'a> Lowerer<'a> {
     }
 
     fn is_family_decl(&self, sid: SetId) -> bool {
-        let mut k = 0;
-        for item in &self.file.items {
-            if let ast::ItemKind::Set(sd) = &item.kind {
-                if k == sid {
-                    return !sd.family.is_empty();
-                }
-                k += 1;
-            }
-        }
-        false
+        self.set_family_decl.get(sid).copied().unwrap_or(false)
     }
 
     fn family_range(&self, sid: SetId) -> Option<(SizeExpr, SizeExpr)> {
@@ -3463,7 +3509,7 @@ impl<'a> Lowerer<'a> {
     /// `d/dt e(x, t, l)` along the dynamics (labels through an explicit
     /// connexion). Controls have no derivative.
     fn time_derivative(&mut self, e: ExprId, span: Span) -> Option<ExprId> {
-        let deps = self.g.var_deps(e);
+        let deps = crate::sub::var_deps(&self.g, &[e]);
         let l = self.layout;
         let mut terms = Vec::new();
         for s in deps {
@@ -3732,6 +3778,31 @@ impl<'a> Lowerer<'a> {
                 return None;
             }
         };
+        if self.sets[sid].role == Role::Forbid {
+            // the solver has no functional of a forbidden set (it is kept
+            // out of entirely: `T[F[k]]` would be 0 at every feasible point)
+            let s = &self.sets[sid];
+            let decl = self.set_spans.get(sid).copied().unwrap_or(s.span);
+            let written = match sidx.len() {
+                0 => s.name.clone(),
+                _ => format!("{}[..]", s.name),
+            };
+            self.emit(
+                err(
+                    "E0124",
+                    format!("`{f}[{written}]`: functionals are not supported on a forbidden set"),
+                    target.span,
+                    "declared with `forbid`",
+                )
+                .with_secondary(decl, "declared here")
+                .with_note("a `forbid` set is never entered, so it has no time on task, degree, visit, return or score")
+                .with_help(format!(
+                    "to measure visits, declare it as a city: `city {} = ...`; to keep out of it, drop `{f}[..]`",
+                    s.name
+                )),
+            );
+            return None;
+        }
         let member = self.member_term(sid, &sidx, target.span)?;
         let want: &[usize] = match f {
             "R" => &[1],
@@ -3836,13 +3907,19 @@ impl<'a> Lowerer<'a> {
             }
         };
         let loops = self.open_loops.clone();
-        let existing = self
-            .functionals
-            .iter()
-            .position(|g| g.kind == kind && g.set == sid && g.member == member && g.loops == loops);
+        let key = (sid, member, loops.clone());
+        let existing = self.functional_index.get(&key).and_then(|ks| {
+            ks.iter()
+                .copied()
+                .find(|&k| self.functionals[k].kind == kind)
+        });
         let id = match existing {
             Some(k) => k,
             None => {
+                self.functional_index
+                    .entry(key)
+                    .or_default()
+                    .push(self.functionals.len());
                 self.functionals.push(Functional {
                     kind,
                     set: sid,
@@ -4230,7 +4307,7 @@ fn const_value(e: &Expr) -> Option<f64> {
 /// Evaluates a param-only kernel against an instance (no loops open).
 pub fn eval_const(g: &Graph, k: &Kernel, inst: &Instance) -> Option<f64> {
     let p = inst.params(&k.params, &[])?;
-    g.eval(k.expr, &[], &p).ok()
+    crate::sub::eval(g, k.expr, &[], &p)
 }
 
 /// Replaces a family's own loop variable in a param by a member term.
@@ -4272,8 +4349,9 @@ pub fn rebuild(
     root: ExprId,
     leaf: impl Fn(ExprId, &Node) -> Option<ExprId>,
 ) -> ExprId {
-    let order = g.reachable(&[root]);
-    let mut map: HashMap<ExprId, ExprId> = HashMap::new();
+    let order = crate::sub::reachable(g, &[root]);
+    let mut map: HashMap<ExprId, ExprId, crate::sub::FxBuild> =
+        HashMap::with_capacity_and_hasher(order.len(), Default::default());
     for id in order {
         let node = *g.node(id);
         let new = match node {

@@ -89,6 +89,81 @@ pub fn line_col(source: &str, pos: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// Line starts and char counts of one source text, built once in `O(n)`,
+/// so that each [`LineIndex::line_col`] costs `O(log n)` plus at most one
+/// block of bytes (rendering 200 000 diagnostics of one file stays linear).
+pub struct LineIndex<'a> {
+    source: &'a str,
+    /// Byte offset of the start of each line.
+    starts: Vec<usize>,
+    /// Number of chars before each `BLOCK`-byte block.
+    chars_before: Vec<usize>,
+}
+
+const BLOCK: usize = 1024;
+
+impl<'a> LineIndex<'a> {
+    pub fn new(source: &'a str) -> LineIndex<'a> {
+        let bytes = source.as_bytes();
+        let mut starts = vec![0];
+        starts.extend(
+            bytes
+                .iter()
+                .enumerate()
+                .filter(|(_, &b)| b == b'\n')
+                .map(|(i, _)| i + 1),
+        );
+        let mut chars_before = Vec::with_capacity(bytes.len() / BLOCK + 1);
+        let mut n = 0;
+        for block in bytes.chunks(BLOCK) {
+            chars_before.push(n);
+            n += count_chars(block);
+        }
+        LineIndex {
+            source,
+            starts,
+            chars_before,
+        }
+    }
+
+    /// Chars in `source[..pos]` (`pos` on a char boundary).
+    fn chars_to(&self, pos: usize) -> usize {
+        let b = pos / BLOCK;
+        match self.chars_before.get(b) {
+            Some(&n) => n + count_chars(&self.source.as_bytes()[b * BLOCK..pos]),
+            None => count_chars(&self.source.as_bytes()[..pos]),
+        }
+    }
+
+    /// The same as [`line_col`].
+    pub fn line_col(&self, pos: usize) -> (usize, usize) {
+        let pos = floor_char_boundary(self.source, pos.min(self.source.len()));
+        let line = self.starts.partition_point(|&s| s <= pos);
+        let start = self.starts[line - 1];
+        (line, self.chars_to(pos) - self.chars_to(start) + 1)
+    }
+
+    /// 1-based line of `pos`.
+    pub fn line(&self, pos: usize) -> usize {
+        self.starts
+            .partition_point(|&s| s <= pos.min(self.source.len()))
+    }
+}
+
+/// Chars in UTF-8 bytes (bytes that do not continue a char).
+fn count_chars(bytes: &[u8]) -> usize {
+    bytes.iter().filter(|&&b| (b & 0xC0) != 0x80).count()
+}
+
+/// The smallest char boundary `>= pos`.
+pub fn ceil_char_boundary(s: &str, pos: usize) -> usize {
+    let mut p = pos.min(s.len());
+    while p < s.len() && !s.is_char_boundary(p) {
+        p += 1;
+    }
+    p
+}
+
 /// The largest char boundary `<= pos` (std's version is unstable).
 pub fn floor_char_boundary(s: &str, pos: usize) -> usize {
     let mut p = pos.min(s.len());
@@ -113,6 +188,22 @@ mod tests {
         // inside '≤' maps to '≤'
         assert_eq!(line_col(s, 5), (2, 2));
         assert_eq!(line_col(s, 100), (3, 1));
+    }
+
+    #[test]
+    fn line_index_agrees_with_line_col() {
+        let mut s = String::from("ab\nc≤d\n\u{1F600}x\n");
+        for k in 0..3000 {
+            s.push_str(if k % 7 == 0 { "é" } else { "a" });
+            if k % 500 == 0 {
+                s.push('\n');
+            }
+        }
+        let ix = LineIndex::new(&s);
+        for pos in (0..s.len() + 3).chain([5, 6, 12]) {
+            assert_eq!(ix.line_col(pos), line_col(&s, pos), "at {pos}");
+            assert_eq!(ix.line(pos), line_col(&s, pos).0, "at {pos}");
+        }
     }
 
     #[test]

@@ -47,6 +47,36 @@ fn instances(m: &Model, loops: &[LoopId], inst: &Instance) -> usize {
         .product()
 }
 
+/// Nonzeros of the gradient of each row of `c` over the slots `0..nv`
+/// and of the lower triangle of `∇² Σ λ_i c_i`: the Hessian is the union
+/// of each row's pattern (the multipliers are independent symbols, so rows
+/// cannot cancel). Each row is differentiated on a copy of itself alone, so
+/// a model with 200 000 kernels costs the sum of their sizes (`tgx-sym`'s
+/// whole-graph `jacobian` sweeps every node below each row).
+fn sparsity(g: &Graph, c: &[ExprId], nv: u32) -> (Vec<usize>, usize) {
+    let mut rows = Vec::with_capacity(c.len());
+    let mut entries: std::collections::HashSet<(u32, u32), crate::sub::FxBuild> =
+        Default::default();
+    for &e in c {
+        let x = crate::sub::extract(g, &[e]);
+        let deps: Vec<u32> = crate::sub::var_deps(&x.graph, &x.roots)
+            .into_iter()
+            .filter(|&s| s < nv)
+            .collect();
+        if deps.is_empty() {
+            rows.push(0);
+            continue;
+        }
+        let mut small = x.graph;
+        rows.push(small.gradient(x.roots[0], &deps).len());
+        let lam = small.param(u32::MAX);
+        if let Ok((p, _)) = small.hessian_lagrangian(&x.roots, &[lam], &deps) {
+            entries.extend(p.iter().map(|(j, k)| (deps[j], deps[k])));
+        }
+    }
+    (rows, entries.len())
+}
+
 /// Computes the summary; `inst` adds member and instance counts.
 pub fn summarize(m: &Model, inst: Option<&Instance>) -> Summary {
     let mut g = m.graph.clone();
@@ -66,9 +96,7 @@ pub fn summarize(m: &Model, inst: Option<&Instance>) -> Summary {
             None => e,
         }
     };
-    let wrt: Vec<u32> = (0..nv).collect();
     let f: Vec<ExprId> = m.dynamics.iter().map(|k| subst(&mut g, k.expr)).collect();
-    let (dp, _) = g.jacobian(&f, &wrt);
     let mut c = f.clone();
     for p in &m.path {
         let e = subst(&mut g, p.g.expr);
@@ -78,15 +106,9 @@ pub fn summarize(m: &Model, inst: Option<&Instance>) -> Summary {
         let e = subst(&mut g, i.integrand.expr);
         c.push(e);
     }
-    let (cp, _) = g.jacobian(&c, &wrt);
-    // multipliers: param slots far above any kernel's params
-    let lam: Vec<ExprId> = (0..c.len())
-        .map(|k| g.param(1_000_000 + k as u32))
-        .collect();
-    let hess = g
-        .hessian_lagrangian(&c, &lam, &wrt)
-        .map(|(p, _)| p.nnz())
-        .unwrap_or(0);
+    let (rows, hess) = sparsity(&g, &c, nv);
+    let dyn_jac_nnz: usize = rows[..f.len()].iter().sum();
+    let cont_jac_nnz: usize = rows.iter().sum();
     let count = |role: Role| m.sets.iter().filter(|s| s.role == role).count();
     let members = |role: Role| {
         inst.map(|i| {
@@ -126,13 +148,31 @@ pub fn summarize(m: &Model, inst: Option<&Instance>) -> Summary {
                 .sum()
         }),
         objective: format!("{sense} {}", m.show_end(&m.objective.expr)),
-        dyn_jac_nnz: dp.nnz(),
-        cont_jac_nnz: cp.nnz(),
+        dyn_jac_nnz,
+        cont_jac_nnz,
         hess_nnz: hess,
     }
 }
 
 impl Summary {
+    /// The summary as a JSON object (the counts [`Summary::render`] prints).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "name": self.name, "nx": self.nx, "nu": self.nu, "np": self.np,
+            "label_dim": self.nl,
+            "city_sets": self.city_sets, "cities": self.cities,
+            "forbid_sets": self.forbid_sets, "forbids": self.forbids,
+            "functionals": self.functionals, "integrals": self.integrals,
+            "path_constraints": self.path, "path_instances": self.path_instances,
+            "endpoint_constraints": self.constraints,
+            "endpoint_instances": self.constraint_instances,
+            "objective": self.objective,
+            "dynamics_jacobian_nnz": self.dyn_jac_nnz,
+            "continuous_jacobian_nnz": self.cont_jac_nnz,
+            "lagrangian_hessian_nnz": self.hess_nnz,
+        })
+    }
+
     /// The text `tgxc check` prints.
     pub fn render(&self) -> String {
         let mut o = String::new();

@@ -1,7 +1,9 @@
 //! `tgx-macros`: `tgraph!` / `tgraph_file!`, a thin dispatcher over
 //! `tgx-codegen`. Both expand to the module [`tgx_codegen::emit::model`]
-//! generates (`pub mod <model name> { … problem(&Data) … }`); the code
-//! depends on `tgx-runtime` only.
+//! generates (`pub mod <model name> { … problem(&Data), job(&Data) … }`);
+//! the code depends on `tgx-runtime` only. Solve with the one pipeline
+//! every front door uses:
+//! `tgx_runtime::pipeline::solve(&m::job(&data)?, &Options::default())`.
 //!
 //! * `tgraph!(r#"problem p ... "#)`: a model written inline, as a string
 //!   literal (the language's `x'` is not a Rust token).

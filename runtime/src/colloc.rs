@@ -372,6 +372,7 @@ pub(crate) fn interpolate(ps: &PhaseSolution, t: f64) -> (Vec<f64>, Vec<f64>) {
             let sp = [ta, ps.t[a + 1], tb];
             let vals = [&ps.u[a][..], &ps.u[a + 1][..], &ps.u[b][..]];
             lagrange(&sp, &vals, t, &mut u);
+            clip_to_nodes(&mut u, &vals);
         }
         Scheme::Radau { .. } => {
             let sp: Vec<f64> = ps.t[a..=b].to_vec();
@@ -383,10 +384,40 @@ pub(crate) fn interpolate(ps: &PhaseSolution, t: f64) -> (Vec<f64>, Vec<f64>) {
                 u.copy_from_slice(uv[0]);
             } else {
                 lagrange(&su, &uv, t, &mut u);
+                // The last LGR point lies before the interval's end: the
+                // range includes the control there (the next interval's
+                // first value, extrapolated on the last interval), or a
+                // monotone control would be held flat from that point on.
+                let mut range = uv.clone();
+                range.push(&ps.u[b][..]);
+                clip_to_nodes(&mut u, &range);
             }
         }
     }
     (x, u)
+}
+
+/// Clips a polynomial control interpolant to the range of the interval's
+/// node values, component by component. The NLP constrains controls only
+/// at the nodes; the quadratic of Hermite–Simpson through `1, 1, 0` peaks
+/// at 1.125 between them, outside a bound `|u| ≤ 1` that every node holds.
+/// The clipped polynomial is the control these schemes represent: it
+/// holds every bound the nodes hold, equals the polynomial wherever that
+/// stays inside the nodes' range, and is what the verifier integrates and
+/// the output writes.
+fn clip_to_nodes(u: &mut [f64], nodes: &[&[f64]]) {
+    for (i, ui) in u.iter_mut().enumerate() {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for n in nodes {
+            if let Some(&v) = n.get(i) {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        if lo <= hi {
+            *ui = ui.clamp(lo, hi);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -58,9 +58,11 @@
 //! a non-finite value (the error names the function, phase, node and variable).
 
 pub mod ad;
+pub mod discrete;
 pub mod kernel_ad;
 pub mod model;
 pub mod output;
+pub mod pipeline;
 pub mod problems;
 pub mod strategy;
 pub mod tgraph;
@@ -99,7 +101,7 @@ pub enum Scheme {
     /// with constant input (integrators, the double integrator), and a bound
     /// `|u| ≤ umax` or a convex bound on states that are linear in time
     /// inside an interval holds between the nodes, not only at them — the
-    /// scheme for bang-bang controls (SOLVING.md §4). Interpolation: `u`
+    /// scheme for bang-bang controls (docs/SOLVING.md §4). Interpolation: `u`
     /// constant on `[t_i, t_{i+1})`, `x` quadratic with `x'` linear between
     /// the two end evaluations.
     PiecewiseConstant,

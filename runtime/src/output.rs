@@ -33,7 +33,9 @@
 //!                          "verified": false, "wall_s": 0.03}]},
 //!   "checks": [{"name": "dynamics (…)", "value": 1e-12, "lo": 0.0, "hi": 0.001, "holds": true}],
 //!   "trajectory": {"t": [...], "states": {"x1": [...]}, "controls": {"w1": [...]},
-//!                  "labels": {"l1": [...]}}
+//!                  "labels": {"l1": [...]}},
+//!   "discrete": {...}               // the exact discrete solution (crate::discrete),
+//!                                   // every key: docs/SOLUTION_FORMAT.md
 //! }
 //! ```
 //!
@@ -414,8 +416,6 @@ fn functional_bounds(
         }
     }
     let head = 2 + 2 * nx;
-    // The endpoint checks are the verifier's last `nb` checks.
-    let first_ep = report.checks.len().saturating_sub(nb);
     for r in 0..nb {
         let row = &rows[r + 1];
         if row.len() != 1 || row[0].1 == 0.0 || !row[0].1.is_finite() {
@@ -439,9 +439,8 @@ fn functional_bounds(
             .unwrap_or_else(|| format!("endpoint {r}"));
         let holds = report
             .checks
-            .get(first_ep + r)
-            .filter(|ch| ch.name == name)
-            .or_else(|| report.checks.iter().find(|ch| ch.name == name))
+            .iter()
+            .find(|ch| ch.kind == crate::verify::CheckKind::Endpoint { row: r })
             .is_none_or(|ch| ch.holds);
         let o = &mut out[k];
         if lo.is_finite() {
@@ -644,6 +643,8 @@ fn json_from_samples(
                 "exact_objective": num(st.exact_objective),
                 "verified": st.verified,
                 "wall_s": num(st.wall.as_secs_f64()),
+                "intervals": st.intervals,
+                "mesh_error": st.mesh_error.map_or(Value::Null, num),
             })
         })
         .collect();
@@ -719,6 +720,10 @@ fn json_from_samples(
         }),
     );
     doc.insert("checks".into(), Value::Array(checks));
+    doc.insert(
+        "discrete".into(),
+        crate::discrete::section_or_error(problem, solution),
+    );
     Ok(Value::Object(doc))
 }
 
@@ -1026,14 +1031,13 @@ fn render(
     let mut city_labels: Vec<((f64, f64), String)> = Vec::new();
     for fam in &problem.sets {
         let mut n = 0;
-        for m in &fam.members {
+        for (mi, m) in fam.members.iter().enumerate() {
             match &m.geometry {
                 Some(g) => {
                     let pts = outline(g);
                     if pts.len() >= 3 && pts.iter().all(|p| p.0.is_finite() && p.1.is_finite()) {
                         if fam.role == SetRole::City {
-                            city_labels
-                                .push((geometry_center(g), format!("{}[{}]", fam.name, m.index)));
+                            city_labels.push((geometry_center(g), fam.member_name(mi)));
                         }
                         shapes.push(Shape {
                             pts,
@@ -1437,6 +1441,7 @@ mod tests {
                         city(3, [5.0, 5.0], None),
                     ],
                     coords: vec![0, 1],
+                    singleton: false,
                 },
                 SetFamily {
                     name: "F".into(),
@@ -1462,6 +1467,7 @@ mod tests {
                         },
                     ],
                     coords: vec![0, 1],
+                    singleton: false,
                 },
             ],
             functionals: vec![
@@ -1559,6 +1565,8 @@ mod tests {
             exact_objective: 6.83,
             verified: false,
             wall: Duration::from_millis(20),
+            intervals: 40,
+            mesh_error: None,
         }]
     }
 

@@ -125,6 +125,9 @@ pub struct SetFamily {
     /// The label coordinates the set lives on (indices into the label), for
     /// plotting: usually `[0, 1]`.
     pub coords: Vec<usize>,
+    /// A single set (`city A = …`), not a family over a loop: named `A`,
+    /// not `A[0]`.
+    pub singleton: bool,
 }
 
 /// Kinds of vertex functional (paper §2–§4).
@@ -246,7 +249,27 @@ pub struct Hints {
     pub time_budget: Option<f64>,
 }
 
+impl SetFamily {
+    /// `name[index]` of member `m`, or the name alone for a singleton.
+    pub fn member_name(&self, m: usize) -> String {
+        match self.members.get(m) {
+            Some(_) if self.singleton => self.name.clone(),
+            Some(mm) => format!("{}[{}]", self.name, mm.index),
+            None => format!("{}[?{m}]", self.name),
+        }
+    }
+}
+
 impl Problem {
+    /// `name[index]` of a set family member (the name alone for a
+    /// singleton set).
+    pub fn member_name(&self, family: usize, member: usize) -> String {
+        self.sets.get(family).map_or_else(
+            || format!("set {family}.{member}"),
+            |f| f.member_name(member),
+        )
+    }
+
     pub fn nx(&self) -> usize {
         self.states.len()
     }
@@ -1189,6 +1212,7 @@ pub mod spec {
                     phi: s.phi.kernel.clone(),
                     members,
                     coords: s.coords.clone(),
+                    singleton: s.index.is_none(),
                 });
             }
             // Functional instances, keyed by (spec index, loop values).

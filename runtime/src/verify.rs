@@ -2,7 +2,7 @@
 //!
 //! Whatever a strategy did internally (smoothed indicators, phases, a coarse
 //! mesh), the answer is re-evaluated here with the *exact* definitions of
-//! LANGUAGE.md §2 on the solution's interpolant:
+//! docs/LANGUAGE.md §2 on the solution's interpolant:
 //!
 //! * set membership intervals of every city member, with boundary crossings
 //!   located by bracketing and bisection on `phi(v(t))`, and with every grid
@@ -82,6 +82,11 @@ pub struct Tolerances {
     pub dynamics: f64,
     /// Number of uniform grid cells (breakpoints are added).
     pub grid: usize,
+    /// Relative difference, scaled by `1 + |J|`, allowed between the
+    /// objective of the answer and the objective of the trajectory its
+    /// controls produce when re-integrated (RK4 from the initial state):
+    /// a verified objective is one the controls achieve.
+    pub objective: f64,
 }
 
 impl Default for Tolerances {
@@ -91,13 +96,43 @@ impl Default for Tolerances {
             forbidden: 1e-6,
             dynamics: 1e-3,
             grid: 4000,
+            objective: 1e-6,
         }
     }
+}
+
+/// What a [`Check`] judges; repairs and the Auto fallback decide by this,
+/// never by the check's name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CheckKind {
+    /// The trajectory stays outside forbidden member `member` of family
+    /// `family` (value: the least set function, ≥ −tolerance).
+    Outside { family: usize, member: usize },
+    /// A state's bound between the nodes.
+    StateBound { state: usize, upper: bool },
+    /// A control's bound between the nodes.
+    ControlBound { control: usize, upper: bool },
+    /// Row `row` of path constraint `constraint` between the nodes.
+    Path {
+        constraint: usize,
+        row: usize,
+        upper: bool,
+    },
+    /// The states against an RK4 integration of the controls.
+    Dynamics,
+    /// Endpoint row `row` with the exact functionals and integrals (the
+    /// model's boundary conditions and functional constraints).
+    Endpoint { row: usize },
+    /// The objective of the re-integrated controls against the answer's.
+    Achieved,
+    /// The trajectory could not be evaluated (a domain error between nodes).
+    Evaluation,
 }
 
 /// One verified item.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Check {
+    pub kind: CheckKind,
     pub name: String,
     pub value: f64,
     pub lo: f64,
@@ -183,9 +218,10 @@ fn scaled(tol: f64, bound: f64) -> f64 {
     tol * (1.0 + if bound.is_finite() { bound.abs() } else { 0.0 })
 }
 
-fn check(name: String, value: f64, lo: f64, hi: f64, tol: f64) -> Check {
+fn check(kind: CheckKind, name: String, value: f64, lo: f64, hi: f64, tol: f64) -> Check {
     let holds = value.is_finite() && value >= lo - scaled(tol, lo) && value <= hi + scaled(tol, hi);
     Check {
+        kind,
         name,
         value,
         lo,
@@ -406,9 +442,9 @@ pub fn verify(
             table.extend_from_slice(ctx.at(t));
         }
     }
-    for fam in &problem.sets {
+    for (fi, fam) in problem.sets.iter().enumerate() {
         let mut per = Vec::new();
-        for m in &fam.members {
+        for (mi, m) in fam.members.iter().enumerate() {
             let mut phi = |t: f64| {
                 let v = match g.binary_search_by(|x| x.total_cmp(&t)) {
                     Ok(k) => &table[k * nv..(k + 1) * nv],
@@ -442,7 +478,11 @@ pub fn verify(
                     }
                 }
                 checks.push(check(
-                    format!("outside {}[{}]", fam.name, m.index),
+                    CheckKind::Outside {
+                        family: fi,
+                        member: mi,
+                    },
+                    format!("outside {}", fam.member_name(mi)),
                     worst,
                     -tol.forbidden,
                     f64::INFINITY,
@@ -577,31 +617,36 @@ pub fn verify(
             }
         }
     }
-    let mut range_checks = |name: &str, (mn, mx): (f64, f64), lo: f64, hi: f64| {
-        if lo.is_finite() {
-            checks.push(check(
-                format!("{name} >= lo"),
-                mn,
-                lo,
-                f64::INFINITY,
-                tol.constraint,
-            ));
-        }
-        if hi.is_finite() {
-            checks.push(check(
-                format!("{name} <= hi"),
-                mx,
-                f64::NEG_INFINITY,
-                hi,
-                tol.constraint,
-            ));
-        }
-    };
+    let mut range_checks =
+        |kind: &dyn Fn(bool) -> CheckKind, name: &str, (mn, mx): (f64, f64), lo: f64, hi: f64| {
+            if lo.is_finite() {
+                checks.push(check(
+                    kind(false),
+                    format!("{name} >= lo"),
+                    mn,
+                    lo,
+                    f64::INFINITY,
+                    tol.constraint,
+                ));
+            }
+            if hi.is_finite() {
+                checks.push(check(
+                    kind(true),
+                    format!("{name} <= hi"),
+                    mx,
+                    f64::NEG_INFINITY,
+                    hi,
+                    tol.constraint,
+                ));
+            }
+        };
     for (i, s) in problem.states.iter().enumerate() {
-        range_checks(&s.name, worst_x[i], s.lo, s.hi);
+        let kind = |upper| CheckKind::StateBound { state: i, upper };
+        range_checks(&kind, &s.name, worst_x[i], s.lo, s.hi);
     }
     for (i, s) in problem.controls.iter().enumerate() {
-        range_checks(&s.name, worst_u[i], s.lo, s.hi);
+        let kind = |upper| CheckKind::ControlBound { control: i, upper };
+        range_checks(&kind, &s.name, worst_u[i], s.lo, s.hi);
     }
     for (pi, p) in problem.path.iter().enumerate() {
         for k in 0..p.lo.len() {
@@ -610,7 +655,12 @@ pub fn verify(
                 .get(k)
                 .cloned()
                 .unwrap_or_else(|| format!("path {pi}.{k}"));
-            range_checks(&name, worst_path[pi][k], p.lo[k], p.hi[k]);
+            let kind = |upper| CheckKind::Path {
+                constraint: pi,
+                row: k,
+                upper,
+            };
+            range_checks(&kind, &name, worst_path[pi][k], p.lo[k], p.hi[k]);
         }
     }
 
@@ -665,6 +715,7 @@ pub fn verify(
         }
     }
     checks.push(check(
+        CheckKind::Dynamics,
         "dynamics (RK4 of controls vs states, relative)".into(),
         worst_dyn,
         0.0,
@@ -686,13 +737,33 @@ pub fn verify(
     let ep = &problem.endpoint;
     let mut out = vec![0.0; ep.lo.len() + 1];
     ep.f.kernel.eval(&e, &ep.f.params, &mut out)?;
+    // The objective the controls achieve: the final state re-integrated.
+    let mut replayed = e.clone();
+    replayed[2 + nx..2 + 2 * nx].copy_from_slice(&xi);
+    let mut out_r = vec![0.0; ep.lo.len() + 1];
+    ep.f.kernel.eval(&replayed, &ep.f.params, &mut out_r)?;
+    checks.push(check(
+        CheckKind::Achieved,
+        "objective achieved by the re-integrated controls (relative difference)".into(),
+        (out_r[0] - out[0]).abs() / (1.0 + out[0].abs()),
+        0.0,
+        tol.objective,
+        0.0,
+    ));
     for k in 0..ep.lo.len() {
         let name = ep
             .names
             .get(k)
             .cloned()
             .unwrap_or_else(|| format!("endpoint {k}"));
-        checks.push(check(name, out[k + 1], ep.lo[k], ep.hi[k], tol.constraint));
+        checks.push(check(
+            CheckKind::Endpoint { row: k },
+            name,
+            out[k + 1],
+            ep.lo[k],
+            ep.hi[k],
+            tol.constraint,
+        ));
     }
     let verified = out[0].is_finite() && checks.iter().all(|c| c.holds);
     Ok(Report {
@@ -792,6 +863,7 @@ mod tests {
                     phi: Arc::new(K(5, 3, 1, Box::new(disk))),
                     members: vec![member([2.0, 0.0], 0.5)],
                     coords: vec![0, 1],
+                    singleton: false,
                 },
                 SetFamily {
                     name: "F".into(),
@@ -799,6 +871,7 @@ mod tests {
                     phi: Arc::new(K(5, 3, 1, Box::new(disk))),
                     members: vec![member([2.0, 3.0], 1.0)],
                     coords: vec![0, 1],
+                    singleton: false,
                 },
             ],
             functionals: vec![

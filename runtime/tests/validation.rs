@@ -1,5 +1,5 @@
 //! Validation of the collocation + SQP engine on problems with known optima
-//! (`shared/design/VALIDATION.md`).
+//! (`docs/VALIDATION.md`).
 //!
 //! * Trapezoidal at the reference mesh (COPS N, else 100 intervals) must
 //!   reproduce the value of the *same transcription* solved by CasADi + IPOPT

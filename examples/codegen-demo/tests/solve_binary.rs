@@ -25,24 +25,17 @@ fn generated_binary_solves_and_reports() {
         .expect("binary runs");
     let stdout = String::from_utf8_lossy(&run.stdout);
     eprintln!("{stdout}{}", String::from_utf8_lossy(&run.stderr));
+    // The summary line of `tgxc solve`, with the NLP status.
     assert!(
-        stdout.starts_with("problem fast_tsp_dwell\nstatus "),
+        stdout.starts_with("fast_tsp_dwell: verified (sequenced strategy, NLP status "),
         "{stdout}"
     );
-    let verified = stdout.contains("\nverified true");
-    assert!(verified, "{stdout}");
     assert_eq!(run.status.code(), Some(0));
-    let objective: f64 = stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("objective "))
-        .and_then(|s| s.trim().parse().ok())
-        .expect("objective printed");
-    assert!((1.0 - 1e-6..1.0 + 1e-3).contains(&objective), "{objective}");
     let json = std::fs::read_to_string(sol.join("solution.json")).expect("solution.json");
-    assert!(
-        json.contains(&format!("\"verified\": {verified}")),
-        "{json}"
-    );
+    let v: serde_json::Value = serde_json::from_str(&json).expect("json");
+    assert_eq!(v["verified"], true, "{json}");
+    let objective = v["objective"].as_f64().expect("objective");
+    assert!((1.0 - 1e-6..1.0 + 1e-3).contains(&objective), "{objective}");
     assert!(sol.join("route.svg").is_file() && sol.join("trajectory.csv").is_file());
 
     // Data errors: exit code 1, the item named.

@@ -344,7 +344,7 @@ pub struct Glider {
     pub cl_min: f64,
     pub cl_max: f64,
     /// Final-time guess: COPS uses 1; from 100 (near the optimum, ≈ 98.4)
-    /// IPOPT converges with every scheme (`VALIDATION.md`).
+    /// IPOPT converges with every scheme (`docs/VALIDATION.md`).
     pub tf_guess: f64,
 }
 
@@ -422,7 +422,7 @@ impl AdProblem for Glider {
 impl Validation for Glider {
     const NAME: &'static str = "glider";
     /// COPS (with `tf_guess = 1`): `tf = 1`, `x = x0 + vx0 tf τ`, `y` linear, `vx = vx0`,
-    /// `vy = vy0`, `c_L = c_L,max / 2`. (VALIDATION.md: IPOPT needs 620
+    /// `vy = vy0`, `c_L = c_L,max / 2`. (docs/VALIDATION.md: IPOPT needs 620
     /// iterations from here; a robust SQP should survive it.)
     fn guess(&self) -> InitialGuess {
         let g = *self;

@@ -2,7 +2,7 @@
 //!
 //! Formulations, constants and initial guesses of the COPS 3.0 problems
 //! (Dolan, Moré, Munson 2004) follow their JuMP port (MadNLP/COPSBenchmark.jl);
-//! reference values are those of `shared/design/VALIDATION.md`. Every problem
+//! reference values are those of `docs/VALIDATION.md`. Every problem
 //! is a plain struct implementing [`AdProblem`]; [`all`] lists them as
 //! [`Case`]s: a ready [`AdModel`], its recommended guess and its reference.
 //!
@@ -33,7 +33,7 @@ pub enum Expect {
     LocallyInfeasible,
 }
 
-/// Known values of a problem (see `VALIDATION.md`).
+/// Known values of a problem (see `docs/VALIDATION.md`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Reference {
     /// The literature value, in the literature's sense (e.g. max `h(tf)` = 1.01283).
@@ -169,7 +169,7 @@ pub trait Validation: crate::ad::AdProblem + Send + Sync + Sized + 'static {
     }
 }
 
-/// Names of all validation problems, in the order of `VALIDATION.md`.
+/// Names of all validation problems, in the order of `docs/VALIDATION.md`.
 pub const NAMES: [&str; 10] = [
     DoubleIntegrator::NAME,
     Brachistochrone::NAME,

@@ -1,5 +1,5 @@
 //! Structural hints read numerically off a [`Problem`], and initial guesses
-//! built from a visiting order (SOLVING.md §2: travel along the seeded order
+//! built from a visiting order (docs/SOLVING.md §2: travel along the seeded order
 //! at about 70% of the speed limit, slowing down to dwell inside each city).
 //!
 //! The hints are found by probing the kernels, so they work whatever backend

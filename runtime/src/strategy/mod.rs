@@ -5,7 +5,7 @@
 //!   indicators, driven by [`solve_direct`]: a continuation of the smoothing
 //!   width, each stage warm-started from the previous one, then correction
 //!   re-solves that shift each functional by its measured exact shortfall
-//!   (SOLVING.md §3) until the exact verifier accepts the answer.
+//!   (docs/SOLVING.md §3) until the exact verifier accepts the answer.
 //! * [`sequenced`] — a visiting order from the obstacle-aware surrogate, then
 //!   one multi-phase problem with a dwell phase per visit, driven by
 //!   [`sequenced::solve_sequenced`].
@@ -14,6 +14,7 @@ pub mod direct;
 pub mod guess;
 pub mod moves;
 pub mod order;
+pub mod refine;
 pub mod sequenced;
 pub mod tour;
 
@@ -22,8 +23,12 @@ use std::time::Duration;
 use crate::model::EvalError;
 use crate::tgraph::{FunctionalKind, Problem};
 use crate::verify::{verify, Report, SolutionTrajectory, Tolerances};
-use crate::{solve, Algorithm, Guess, Solution, SolveError, SolveOptions, Status};
+use crate::{solve, Algorithm, Guess, Scheme, Solution, SolveError, SolveOptions, Status};
 pub use direct::{DirectModel, Unsupported};
+
+/// Default [`DirectOptions::mesh_tol`]: the relative ODE defect per mesh
+/// interval (GPOPS-II's default accuracy is 1e-6 as well).
+pub const DEFAULT_MESH_TOL: f64 = 1e-6;
 
 /// Options of [`solve_direct`].
 #[derive(Clone, Debug)]
@@ -36,6 +41,19 @@ pub struct DirectOptions {
     /// `times_guess` and `statics_guess` are used by the first stage only.
     pub solve: SolveOptions,
     pub verify: Tolerances,
+    /// Longest mesh interval in time units for a problem without set
+    /// functionals: after the first solve (which fixes the horizon), a
+    /// coarser mesh is re-solved on a uniform mesh this fine.
+    pub step: Option<f64>,
+    /// Mesh refinement passes for a problem without set functionals
+    /// ([`refine`]): while the answer does not verify, the intervals whose
+    /// ODE defect or between-node bound violation fails are split and the
+    /// problem is re-solved from the last answer.
+    pub mesh_passes: usize,
+    /// Mesh tolerance for a problem without set functionals: refinement
+    /// passes continue until every interval's relative ODE defect is at
+    /// most this (and the answer verifies), or `mesh_passes` run out.
+    pub mesh_tol: f64,
 }
 
 impl Default for DirectOptions {
@@ -45,6 +63,9 @@ impl Default for DirectOptions {
             corrections: 3,
             solve: SolveOptions::default(),
             verify: Tolerances::default(),
+            step: None,
+            mesh_passes: 8,
+            mesh_tol: DEFAULT_MESH_TOL,
         }
     }
 }
@@ -61,6 +82,11 @@ pub struct Stage {
     pub exact_objective: f64,
     pub verified: bool,
     pub wall: Duration,
+    /// Mesh intervals over all phases.
+    pub intervals: usize,
+    /// Largest relative ODE defect of a mesh interval, where the stage
+    /// estimated it ([`refine::interval_errors`]).
+    pub mesh_error: Option<f64>,
 }
 
 /// The result of a strategy: the last solution, its exact verification and
@@ -181,10 +207,10 @@ pub(crate) fn excess(c: &crate::verify::Check) -> f64 {
 /// between nodes that a margin clears; deeper cuts need a finer mesh.
 pub(crate) const SHALLOW_CUT: f64 = 0.1;
 
-/// Whether a failed check is a forbidden set entered between nodes (its
-/// name is `outside <set>`) by at most [`SHALLOW_CUT`].
+/// Whether a failed check is a forbidden set entered between nodes by at
+/// most [`SHALLOW_CUT`].
 pub(crate) fn shallow_cut(c: &crate::verify::Check) -> bool {
-    c.name.starts_with("outside ") && excess(c) <= SHALLOW_CUT
+    matches!(c.kind, crate::verify::CheckKind::Outside { .. }) && excess(c) <= SHALLOW_CUT
 }
 
 /// Whether every failed check of `report` is a [`shallow_cut`] (what the
@@ -219,6 +245,7 @@ fn judged_solve(
             integrals: vec![f64::NAN; problem.integrals.len()],
             visits: Vec::new(),
             checks: vec![crate::verify::Check {
+                kind: crate::verify::CheckKind::Evaluation,
                 name: format!("the trajectory can be evaluated ({e})"),
                 value: f64::NAN,
                 lo: 0.0,
@@ -235,6 +262,12 @@ fn judged_solve(
         exact_objective: report.objective,
         verified: report.verified,
         wall: sol.wall,
+        intervals: sol
+            .phases
+            .iter()
+            .map(|p| p.interval_nodes.len().saturating_sub(1))
+            .sum(),
+        mesh_error: None,
     };
     Ok((sol, report, stage))
 }
@@ -245,6 +278,10 @@ fn judged_solve(
 /// passed the exact verification. A stage that fails to converge stops the
 /// continuation and is reported with its honest status.
 pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, StrategyError> {
+    if problem.functionals.is_empty() {
+        // Nothing is smoothed: one solve per mesh, refined until verified.
+        return solve_direct_refined(problem, opts);
+    }
     let start = std::time::Instant::now();
     let mut stages = Vec::new();
     let mut shift = vec![0.0; problem.functionals.len()];
@@ -319,6 +356,131 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
     })
 }
 
+/// [`solve_direct`] of a problem without set functionals (the smoothing
+/// width changes nothing): one solve, a re-solve on the mesh of
+/// `opts.step`, then mesh refinement passes ([`refine`]) while the answer
+/// does not verify, each warm-started from the last answer.
+fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, StrategyError> {
+    use crate::verify::CheckKind;
+    let start = std::time::Instant::now();
+    let model = DirectModel::new(problem, *opts.widths.last().unwrap_or(&0.02))?;
+    let mut so = opts.solve.clone();
+    let mut stages = Vec::new();
+    let mut last: Option<(Solution, Report)> = None;
+    // A cold Hermite–Simpson or LGR solve starts from a trapezoidal answer
+    // on the same mesh: cold, their separate midpoint (collocation)
+    // controls can settle in a spurious optimum (Hermite–Simpson
+    // brachistochrone: 0.8511 with a relative ODE defect of 1.5e-2, against
+    // 0.82478 from the trapezoidal start).
+    if matches!(so.scheme, Scheme::HermiteSimpson | Scheme::Radau { .. })
+        && !matches!(so.guess, Guess::Solution(_))
+    {
+        let warm = SolveOptions {
+            scheme: Scheme::Trapezoidal,
+            ..so.clone()
+        };
+        let (sol, _, stage) = solve_stage(problem, &model, &warm, &opts.verify, 0.0)?;
+        stages.push(stage);
+        if matches!(sol.status, Status::Optimal | Status::Acceptable) {
+            so.guess = Guess::Solution(Box::new(sol));
+            so.times_guess = None;
+            so.statics_guess = None;
+        }
+    }
+    for pass in 0..=opts.mesh_passes + 1 {
+        if let Some(limit) = opts.solve.time_limit {
+            let left = limit.saturating_sub(start.elapsed());
+            if left.is_zero() && last.is_some() {
+                break;
+            }
+            so.time_limit = Some(left);
+        }
+        let (sol, report, stage) = solve_stage(problem, &model, &so, &opts.verify, 0.0)?;
+        stages.push(stage);
+        let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
+        let next = match sol.phases.first() {
+            Some(ph) if converged && sol.phases.len() == 1 => {
+                let n = ph.interval_nodes.len().saturating_sub(1);
+                let span = ph.tf - ph.t0;
+                let n_step = opts
+                    .step
+                    .filter(|h| *h > 0.0 && span > 0.0)
+                    .map_or(0, |h| (span / h).ceil().min(4000.0) as usize);
+                let errors = refine::interval_errors(problem, ph, &sol.statics)?;
+                let worst = errors.iter().map(|e| e.defect).fold(0.0, f64::max);
+                if let Some(st) = stages.last_mut() {
+                    st.mesh_error = Some(worst);
+                }
+                if pass == 0 && n_step > n {
+                    Some(crate::Mesh::uniform(n_step))
+                } else if pass > opts.mesh_passes || (report.verified && worst <= opts.mesh_tol) {
+                    None
+                } else if report.verified {
+                    // Verified: refine to the mesh tolerance.
+                    let rule = refine::RefineRule {
+                        defect: opts.mesh_tol,
+                        violation: 0.5 * opts.verify.constraint,
+                        max_intervals: 4000,
+                    };
+                    refine::refined(ph, &errors, &rule)
+                } else {
+                    let fails = |k: fn(&CheckKind) -> bool| report.failures().any(|c| k(&c.kind));
+                    let bounds = fails(|k| {
+                        matches!(
+                            k,
+                            CheckKind::StateBound { .. }
+                                | CheckKind::ControlBound { .. }
+                                | CheckKind::Path { .. }
+                        )
+                    });
+                    let dynamics =
+                        fails(|k| matches!(k, CheckKind::Dynamics | CheckKind::Achieved));
+                    let rule = refine::RefineRule {
+                        defect: if dynamics || !bounds {
+                            (0.1 * opts.verify.dynamics).min(0.25 * worst).max(1e-14)
+                        } else {
+                            f64::INFINITY
+                        },
+                        violation: 0.5 * opts.verify.constraint,
+                        max_intervals: 4000,
+                    };
+                    refine::refined(ph, &errors, &rule)
+                }
+            }
+            _ => None,
+        };
+        if opts.solve.verbose {
+            eprintln!(
+                "direct mesh pass {pass}: {} intervals, objective {:.9}, {}",
+                sol.phases
+                    .first()
+                    .map_or(0, |p| p.interval_nodes.len().saturating_sub(1)),
+                report.objective,
+                if report.verified {
+                    "verified"
+                } else {
+                    "not verified"
+                }
+            );
+        }
+        let prev = sol.clone();
+        last = Some((sol, report));
+        let Some(mesh) = next else { break };
+        so.mesh = vec![mesh];
+        so.guess = Guess::Solution(Box::new(prev));
+        so.times_guess = None;
+        so.statics_guess = None;
+    }
+    let (solution, report) = last.ok_or_else(|| {
+        StrategyError::Unsupported(Unsupported("the direct strategy solved nothing".into()))
+    })?;
+    Ok(Outcome {
+        solution,
+        report,
+        stages,
+    })
+}
+
 /// The direct strategy with no user guess: hints are read off the kernels,
 /// a visiting order is searched on the obstacle-aware surrogate, and the
 /// first stage starts from a trajectory along that order at
@@ -343,6 +505,8 @@ pub fn solve_direct_seeded(
             opts.solve.mesh = vec![crate::Mesh::uniform(n)];
         }
         order = seed.order;
+    } else if opts.step.is_none() {
+        opts.step = Some(step);
     }
     Ok((solve_direct(problem, &opts)?, order))
 }
@@ -510,6 +674,7 @@ pub(crate) mod tests {
                     }),
                 }],
                 coords: vec![0, 1],
+                singleton: false,
             }],
             functionals: vec![Functional {
                 name: "T[C[1]]".into(),

@@ -38,12 +38,47 @@ pub struct MoveLog {
     pub tried: usize,
     /// Of those, how many verified.
     pub verified: usize,
+    /// Seconds the search took.
+    pub secs: f64,
     /// Accepted improvements, in order.
     pub improvements: Vec<Improvement>,
-    /// Whether every neighbour of the final order was tried (else the
-    /// budget ran out first).
+    /// Whether every neighbour of the final order was tried.
     pub exhausted: bool,
+    /// Why the search stopped.
+    pub stop: MoveStop,
 }
+
+/// Why [`improve_order`] stopped.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MoveStop {
+    /// Every neighbour of the final order was tried.
+    #[default]
+    Exhausted,
+    /// [`STALE_MOVES`] re-solves in a row found nothing better.
+    Stale,
+    /// The budget ran out.
+    Budget,
+    /// The first answer is not verified (nothing to improve on) or has
+    /// fewer than two visits.
+    NoIncumbent,
+}
+
+impl MoveStop {
+    /// Words for the log line.
+    pub fn describe(self) -> String {
+        match self {
+            MoveStop::Exhausted => "no untried neighbour left".into(),
+            MoveStop::Stale => format!("{STALE_MOVES} re-solves in a row without improvement"),
+            MoveStop::Budget => "the budget ran out".into(),
+            MoveStop::NoIncumbent => "no verified route to improve".into(),
+        }
+    }
+}
+
+/// Consecutive re-solves without improvement after which the order search
+/// stops (its neighbours are ranked shortest first on the surrogate, so
+/// the later ones rarely win).
+pub const STALE_MOVES: usize = 40;
 
 /// Every 2-opt reversal `order[i..=j]` and every move of one visit to
 /// another position, without duplicates and without `order` itself.
@@ -117,8 +152,10 @@ pub fn improve_order(
     let mut log = MoveLog::default();
     if !first.outcome.report.verified || first.order.len() < 2 {
         log.exhausted = true;
+        log.stop = MoveStop::NoIncumbent;
         return Ok((first, log));
     }
+    let mut stale = 0usize;
     let hints = guess::infer_hints(problem)?;
     let optional = guess::optional_members(problem, &hints);
     let mut best = first;
@@ -132,6 +169,7 @@ pub fn improve_order(
             .collect();
         let Some(len) = guess::order_lengths(problem, &hints, &cand) else {
             log.exhausted = true;
+            log.stop = MoveStop::Exhausted;
             break;
         };
         let mut ranked: Vec<(f64, Vec<(usize, usize)>)> =
@@ -140,8 +178,14 @@ pub fn improve_order(
         for (_, order) in ranked {
             let left = budget.saturating_sub(start.elapsed());
             if left < Duration::from_millis(50) {
+                log.stop = MoveStop::Budget;
                 break 'outer;
             }
+            if stale >= STALE_MOVES {
+                log.stop = MoveStop::Stale;
+                break 'outer;
+            }
+            stale += 1;
             tried.insert(order.clone());
             let mut o = opts.clone();
             o.order = Some(order);
@@ -171,12 +215,15 @@ pub fn improve_order(
                     );
                 }
                 best = r;
+                stale = 0;
                 continue 'outer;
             }
         }
         log.exhausted = true;
+        log.stop = MoveStop::Exhausted;
         break;
     }
+    log.secs = start.elapsed().as_secs_f64();
     Ok((best, log))
 }
 

@@ -1,6 +1,6 @@
 //! Visiting orders from a travel-cost surrogate that respects forbidden sets.
 //!
-//! SOLVING.md §1: the continuous solve never changes the order it starts
+//! docs/SOLVING.md §1: the continuous solve never changes the order it starts
 //! from, so the order is searched here, outside the NLP:
 //!
 //! 1. one free *anchor* point inside each city (its centre, or the point of

@@ -1,5 +1,5 @@
 //! The sequenced strategy: a visiting order, then one multi-phase optimal
-//! control problem with a dwell phase per visit (ARCHITECTURE.md, SOLVING.md
+//! control problem with a dwell phase per visit (ARCHITECTURE.md, docs/SOLVING.md
 //! §2).
 //!
 //! For an order `c_1, …, c_K` of city members the model has `2K + 1` phases
@@ -919,7 +919,7 @@ impl Default for SequencedOptions {
                 ..SolveOptions::default()
             },
             verify: Tolerances::default(),
-            step: 0.5,
+            step: crate::pipeline::DEFAULT_STEP,
             min_intervals: (4, 2),
             speed_fraction: 0.7,
             order: None,
@@ -940,41 +940,42 @@ pub struct Sequenced {
 /// whether the mesh should be refined as well (a dynamics failure, or a
 /// failure no margin addresses).
 fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
+    use crate::verify::CheckKind;
     let mut refine = false;
-    let path_names: Vec<&str> = problem
-        .path
-        .iter()
-        .flat_map(|p| p.names.iter().map(String::as_str))
-        .collect();
     for c in report.failures() {
         let excess = super::excess(c);
-        let n = c.name.as_str();
-        if n.starts_with("outside ") {
-            // The trajectory cuts the obstacle's corner between nodes by
-            // about `margin + excess` (in φ units) at the same mesh, so a
-            // margin a little above that clears it in one re-solve.
-            // A deep cut (the route jumps across a thin part of the set
-            // between two nodes) is not a corner: a margin cannot clear it
-            // at this mesh, finer intervals can.
-            if !super::shallow_cut(c) {
-                margins.forbid += 0.25 * excess.min(1.0) + 1e-4;
-                refine = true;
-            } else {
-                margins.forbid += 1.25 * excess + 1e-4;
+        match c.kind {
+            CheckKind::Outside { .. } => {
+                // The trajectory cuts the obstacle's corner between nodes by
+                // about `margin + excess` (in φ units) at the same mesh, so a
+                // margin a little above that clears it in one re-solve.
+                // A deep cut (the route jumps across a thin part of the set
+                // between two nodes) is not a corner: a margin cannot clear
+                // it at this mesh, finer intervals can.
+                if !super::shallow_cut(c) {
+                    margins.forbid += 0.25 * excess.min(1.0) + 1e-4;
+                    refine = true;
+                } else {
+                    margins.forbid += 1.25 * excess + 1e-4;
+                }
             }
-        } else if path_names.iter().any(|p| n.starts_with(p)) {
-            let scale = 1.0 + c.lo.abs().min(c.hi.abs()).min(1e12);
-            // Between-node excess shrinks with the mesh; tighten gently.
-            margins.path = (margins.path * 2.0).max(margins.path + excess / scale);
-            refine = true;
-        } else if n.starts_with("dynamics") {
-            refine = true;
-        } else if problem.endpoint.names.iter().any(|e| e == n) {
-            // A functional's constraint falls short: the label left a city
-            // between nodes during a dwell.
-            margins.city = (margins.city * 10.0).max(1e-3);
-        } else {
-            refine = true;
+            CheckKind::Path { .. } => {
+                let scale = 1.0 + c.lo.abs().min(c.hi.abs()).min(1e12);
+                // Between-node excess shrinks with the mesh; tighten gently.
+                margins.path = (margins.path * 2.0).max(margins.path + excess / scale);
+                refine = true;
+            }
+            CheckKind::Endpoint { row } if problem.endpoint.names.get(row).is_some() => {
+                // A functional's constraint falls short: the label left a
+                // city between nodes during a dwell.
+                margins.city = (margins.city * 10.0).max(1e-3);
+            }
+            CheckKind::Dynamics
+            | CheckKind::Achieved
+            | CheckKind::Endpoint { .. }
+            | CheckKind::StateBound { .. }
+            | CheckKind::ControlBound { .. }
+            | CheckKind::Evaluation => refine = true,
         }
     }
     refine

@@ -1,0 +1,623 @@
+//! The whole solve pipeline behind every front door: `tgxc solve`, the
+//! binary of a crate written by `tgxc build`, and users of the `tgraph!`
+//! macro all call [`solve`] with the same [`Options::default`].
+//!
+//! ```text
+//! Job { problem, judge } ─► presolve (infeasibility provable from the data)
+//!                        ─► strategy choice (sequenced with city geometry, else direct)
+//!                        ─► strategy (order, guess, NLP stages, repairs, exact verification)
+//!                        ─► order moves (--improve) ─► direct polish (--polish)
+//!                        ─► judge against the model as written (reformulated jobs)
+//!                        ─► Report { verdict, exit code, solution, verification }
+//! ```
+//!
+//! A front end builds the [`Job`]: the problem to solve and, when that is a
+//! reformulation of the model (the epigraph form of a nonsmooth running
+//! cost, whose auxiliary controls come after the model's), the problem of
+//! the model as written, against which the answer is judged. The CLI builds
+//! both with the tape backend; generated code with `job(&data)`.
+//!
+//! Exit codes ([`Report::exit_code`], [`Error::exit_code`]) are the table
+//! of `tgxc solve --help` and the README:
+//!
+//! | code | meaning |
+//! |---|---|
+//! | 0 | the NLP converged (optimal / acceptable) and the exact verification passed |
+//! | 1 | model, data or file error (nothing solved) |
+//! | 2 | usage error |
+//! | 3 | finished without a verified answer (infeasible, failed checks; presolve infeasibility) |
+//! | 4 | the solve stopped with an error (unsupported construct, evaluation error) |
+//! | 5 | a verified answer from an iteration or time limit: feasible, not shown optimal |
+//! | 6 | the objective diverges: the problem looks unbounded |
+
+use std::time::{Duration, Instant};
+
+use crate::model::EvalError;
+use crate::output::{failure_summary, status_str, write_all, OutputError, RunInfo, Written};
+use crate::strategy::guess::infer_hints;
+use crate::strategy::moves::{improve_order, MoveLog};
+use crate::strategy::sequenced::{solve_sequenced, SequencedOptions};
+use crate::strategy::{polish_direct, solve_direct_seeded, DirectOptions, Outcome, StrategyError};
+use crate::tgraph::Problem;
+use crate::verify::{verify, SolutionTrajectory, Tolerances};
+use crate::{Algorithm, LineSearch, Scheme, Solution, Status};
+
+mod front;
+mod presolve;
+pub use front::{binary_main, binary_run, finish, parse_binary_args, BinaryArgs, BINARY_USAGE};
+pub use presolve::presolve;
+
+/// Mesh step of every front door: about one collocation interval per this
+/// many time units.
+pub const DEFAULT_STEP: f64 = 0.25;
+
+/// Default wall-clock limit of the sequenced strategy (order search,
+/// stages and repairs; `--improve` has its own budget).
+pub const DEFAULT_TIME_LIMIT_SEQUENCED: Duration = Duration::from_secs(300);
+
+/// Default wall-clock limit of the direct strategy (every stage and mesh
+/// pass).
+pub const DEFAULT_TIME_LIMIT_DIRECT: Duration = Duration::from_secs(120);
+
+/// Fraction of the speed limit of the direct strategy's seeded guess.
+const DIRECT_SPEED_FRACTION: f64 = 0.7;
+
+/// Objective magnitude beyond which an unconverged solve is reported as
+/// diverging (an unbounded problem) rather than as a limit reached.
+pub const DIVERGENCE: f64 = 1e8;
+
+/// Which T-graph strategy solves the problem.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Strategy {
+    /// Sequenced when the model has city geometry and a position, else direct.
+    #[default]
+    Auto,
+    /// The paper's single-phase formulation with smoothed indicators.
+    Direct,
+    /// Visiting order, then one phase per travel leg and per dwell.
+    Sequenced,
+}
+
+impl Strategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Auto => "auto",
+            Strategy::Direct => "direct",
+            Strategy::Sequenced => "sequenced",
+        }
+    }
+}
+
+/// Options of [`solve`]; the defaults are those of every front door.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub strategy: Strategy,
+    /// Mesh step in time units (about one interval per step).
+    pub step: f64,
+    /// Collocation scheme; `None`: piecewise-constant controls for the
+    /// sequenced strategy, trapezoidal for the direct one.
+    pub scheme: Option<Scheme>,
+    pub line_search: LineSearch,
+    pub algorithm: Algorithm,
+    /// Wall-clock limit of the strategy; `None`: the strategy's default
+    /// ([`DEFAULT_TIME_LIMIT_SEQUENCED`], [`DEFAULT_TIME_LIMIT_DIRECT`]).
+    /// At the limit the best answer so far is kept, with an honest verdict.
+    pub time_limit: Option<Duration>,
+    /// Budget for re-solving neighbouring visiting orders after the first
+    /// verified route (sequenced strategy).
+    pub improve: Option<Duration>,
+    /// Polish a verified sequenced answer with the direct strategy.
+    pub polish: bool,
+    /// Print the NLP iteration log (standard error).
+    pub verbose: bool,
+    /// Tolerances of the exact verification.
+    pub verify: Tolerances,
+    /// Mesh tolerance of the direct strategy on problems without set
+    /// functionals: the largest relative ODE defect of a mesh interval
+    /// ([`crate::strategy::DEFAULT_MESH_TOL`]).
+    pub mesh_tol: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            strategy: Strategy::Auto,
+            step: DEFAULT_STEP,
+            scheme: None,
+            line_search: LineSearch::Filter,
+            algorithm: Algorithm::Auto,
+            time_limit: None,
+            improve: None,
+            polish: false,
+            verbose: false,
+            verify: Tolerances::default(),
+            mesh_tol: crate::strategy::DEFAULT_MESH_TOL,
+        }
+    }
+}
+
+/// What a front end hands the pipeline.
+pub struct Job {
+    /// The problem solved.
+    pub problem: Problem,
+    /// The model as written when [`Job::problem`] is a reformulation with
+    /// auxiliary controls appended after the model's: the answer is judged
+    /// against it (its objective, functionals and checks are the ones
+    /// reported), without the auxiliary controls.
+    pub judge: Option<Problem>,
+    /// The model maximises: its objective is `-J`.
+    pub maximize: bool,
+}
+
+impl Job {
+    /// A job solving `problem` as written (minimised `J`).
+    pub fn new(problem: Problem) -> Job {
+        Job {
+            problem,
+            judge: None,
+            maximize: false,
+        }
+    }
+}
+
+/// How a solve ended, for the summary and the exit code.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Converged and verified (exit 0).
+    Solved,
+    /// Not verified (exit 3).
+    NotVerified,
+    /// Verified, but the NLP stopped at an iteration or time limit (exit 5).
+    Limit,
+    /// The objective diverges (exit 6).
+    Unbounded,
+}
+
+impl Verdict {
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Verdict::Solved => 0,
+            Verdict::NotVerified => 3,
+            Verdict::Limit => 5,
+            Verdict::Unbounded => 6,
+        }
+    }
+}
+
+/// Why [`solve`] produced no answer.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Infeasible before solving, with the reason naming the data.
+    #[error("infeasible before solving: {0}")]
+    Infeasible(String),
+    #[error("the solve stopped: {0}")]
+    Strategy(#[from] StrategyError),
+    #[error("cannot verify the solution: {0}")]
+    Verify(#[from] EvalError),
+}
+
+impl Error {
+    /// 3 for a presolve infeasibility, 4 for a solve that stopped.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::Infeasible(_) => 3,
+            Error::Strategy(_) | Error::Verify(_) => 4,
+        }
+    }
+}
+
+/// The direct polish of a sequenced answer (`Options::polish`).
+#[derive(Clone, Debug)]
+pub struct Polish {
+    /// Exact objective of the polished answer (`None`: the polish failed,
+    /// with `error`).
+    pub objective: Option<f64>,
+    pub verified: bool,
+    pub secs: f64,
+    /// The polished answer replaced the sequenced one.
+    pub kept: bool,
+    pub error: Option<String>,
+    /// Exact objective of the sequenced answer.
+    pub sequenced_objective: f64,
+}
+
+/// The answer of a reformulated job judged against the model as written.
+#[derive(Clone, Debug)]
+pub struct Judged {
+    /// The solution without the auxiliary controls.
+    pub solution: Solution,
+    pub report: crate::verify::Report,
+}
+
+/// What [`solve`] found.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// The strategy that ran (never `Auto`).
+    pub strategy: Strategy,
+    /// The strategy's outcome on [`Job::problem`].
+    pub outcome: Outcome,
+    /// The visiting order solved, `(family, member)`.
+    pub order: Vec<(usize, usize)>,
+    /// With a reformulated job: the answer judged on the model as written.
+    pub judged: Option<Judged>,
+    /// Order moves (`Options::improve`).
+    pub moves: Option<(MoveLog, Duration)>,
+    pub polish: Option<Polish>,
+    pub wall: Duration,
+    pub verdict: Verdict,
+    /// Why the answer is not a converged, verified one (`None` when it is).
+    pub message: Option<String>,
+}
+
+impl Report {
+    /// The problem the reported answer is judged on.
+    pub fn problem<'a>(&self, job: &'a Job) -> &'a Problem {
+        match (&self.judged, &job.judge) {
+            (Some(_), Some(p)) => p,
+            _ => &job.problem,
+        }
+    }
+
+    /// The reported solution (without auxiliary controls).
+    pub fn solution(&self) -> &Solution {
+        self.judged
+            .as_ref()
+            .map_or(&self.outcome.solution, |j| &j.solution)
+    }
+
+    /// The exact verification of the reported solution.
+    pub fn verification(&self) -> &crate::verify::Report {
+        self.judged
+            .as_ref()
+            .map_or(&self.outcome.report, |j| &j.report)
+    }
+
+    /// The exact objective in the model's sense (negated back for
+    /// maximisation).
+    pub fn objective(&self, job: &Job) -> f64 {
+        let j = self.verification().objective;
+        if job.maximize {
+            -j
+        } else {
+            j
+        }
+    }
+
+    pub fn exit_code(&self) -> u8 {
+        self.verdict.exit_code()
+    }
+
+    /// NLP iterations over all stages.
+    pub fn iterations(&self) -> usize {
+        self.outcome.stages.iter().map(|s| s.iterations).sum()
+    }
+
+    /// The order as `name[index]` per visit.
+    pub fn order_names(&self, job: &Job) -> Vec<String> {
+        let p = self.problem(job);
+        self.order
+            .iter()
+            .map(|&(f, m)| p.member_name(f, m))
+            .collect()
+    }
+
+    /// The one-line summary: problem, verdict, strategy, NLP status,
+    /// objective, times, iterations, wall.
+    pub fn summary(&self, job: &Job) -> String {
+        let sol = self.solution();
+        let tf = sol.phases.last().map_or(f64::NAN, |p| p.tf);
+        let t0 = sol.phases.first().map_or(f64::NAN, |p| p.t0);
+        let verdict = match self.verdict {
+            Verdict::Solved => "verified",
+            Verdict::NotVerified => "NOT verified",
+            Verdict::Limit => "verified but NOT converged",
+            Verdict::Unbounded => "DIVERGING",
+        };
+        format!(
+            "{}: {verdict} ({} strategy, NLP status {}), objective {:.9}, t0 = {t0}, tf = {tf:.9}, {} NLP iterations in {} stage(s), {:.2} s",
+            self.problem(job).name,
+            self.strategy.name(),
+            status_str(sol.status),
+            self.objective(job),
+            self.iterations(),
+            self.outcome.stages.len(),
+            self.wall.as_secs_f64()
+        )
+    }
+
+    /// Writes `solution.json`, `trajectory.csv` and `route.svg` into `dir`.
+    pub fn write(&self, job: &Job, dir: &std::path::Path) -> Result<Written, OutputError> {
+        let info = RunInfo {
+            strategy: self.strategy.name(),
+            order: &self.order,
+            wall_s: self.wall.as_secs_f64(),
+            iterations: self.iterations(),
+            stages: &self.outcome.stages,
+            message: self.message.clone(),
+            maximize: job.maximize,
+        };
+        write_all(
+            dir,
+            self.problem(job),
+            self.solution(),
+            self.verification(),
+            &info,
+        )
+    }
+}
+
+fn converged(s: Status) -> bool {
+    matches!(s, Status::Optimal | Status::Acceptable)
+}
+
+/// Whether an unconverged answer's objective or variables have run away.
+fn diverging(sol: &Solution, objective: f64) -> bool {
+    if converged(sol.status) {
+        return false;
+    }
+    let big = |x: f64| !x.is_finite() || x.abs() > DIVERGENCE;
+    big(objective)
+        || big(sol.objective)
+        || sol.phases.iter().any(|p| big(p.tf) || big(p.t0))
+        || sol.statics.iter().any(|&v| big(v))
+}
+
+/// Solves a job: presolve, strategy, order moves, polish, judgement,
+/// verdict. `Err` only when there is no answer at all (presolve
+/// infeasibility, a strategy that stopped); every finished solve is a
+/// [`Report`] with an honest verdict and the best iterate.
+pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
+    let problem = &job.problem;
+    let start = Instant::now();
+    let hints = infer_hints(problem).ok();
+    if let Some(h) = &hints {
+        if let Some(why) = presolve(problem, h) {
+            return Err(Error::Infeasible(why));
+        }
+    }
+    let has_geometry = hints.as_ref().is_some_and(|h| h.position.is_some());
+    let strategy = match opts.strategy {
+        Strategy::Auto if has_geometry => Strategy::Sequenced,
+        Strategy::Auto => Strategy::Direct,
+        s => s,
+    };
+    let mut moves = None;
+    let mut polish = None;
+    let (outcome, order) = match strategy {
+        Strategy::Sequenced | Strategy::Auto => {
+            let mut o = SequencedOptions {
+                step: opts.step,
+                time_limit: Some(opts.time_limit.unwrap_or(DEFAULT_TIME_LIMIT_SEQUENCED)),
+                verify: opts.verify.clone(),
+                ..SequencedOptions::default()
+            };
+            o.solve.verbose = opts.verbose;
+            if let Some(s) = opts.scheme {
+                o.solve.scheme = s;
+            }
+            o.solve.line_search = opts.line_search;
+            o.solve.algorithm = opts.algorithm;
+            let mut r = solve_sequenced(problem, &o)?;
+            if let Some(budget) = opts.improve.filter(|b| !b.is_zero()) {
+                let (better, log) = improve_order(problem, &o, r, budget)?;
+                moves = Some((log, budget));
+                r = better;
+            }
+            let mut out = r.outcome;
+            if opts.polish && out.report.verified {
+                let (o, p) = polish_answer(problem, out, opts);
+                out = o;
+                polish = Some(p);
+            }
+            (out, r.order)
+        }
+        Strategy::Direct => {
+            let o = direct_options(opts, opts.scheme.unwrap_or(Scheme::Trapezoidal));
+            solve_direct_seeded(problem, &o, opts.step, DIRECT_SPEED_FRACTION)?
+        }
+    };
+    let judged = match &job.judge {
+        Some(orig) => {
+            let solution = strip_controls(&outcome.solution, orig.nu());
+            let report = verify(
+                orig,
+                &SolutionTrajectory {
+                    solution: &solution,
+                },
+                &opts.verify,
+            )?;
+            Some(Judged { solution, report })
+        }
+        None => None,
+    };
+    let mut report = Report {
+        strategy,
+        outcome,
+        order,
+        judged,
+        moves,
+        polish,
+        wall: start.elapsed(),
+        verdict: Verdict::NotVerified,
+        message: None,
+    };
+    let (verdict, message) = judge_verdict(report.solution(), report.verification());
+    report.verdict = verdict;
+    report.message = message;
+    Ok(report)
+}
+
+/// The verdict and the message of an answer.
+fn judge_verdict(sol: &Solution, rep: &crate::verify::Report) -> (Verdict, Option<String>) {
+    let status = status_str(sol.status);
+    if diverging(sol, rep.objective) {
+        return (
+            Verdict::Unbounded,
+            Some(format!(
+                "the objective diverges (exact objective {:e}, NLP objective {:e}, status {status}): the problem looks unbounded; bound the variables the objective drives",
+                rep.objective, sol.objective
+            )),
+        );
+    }
+    match (rep.verified, converged(sol.status)) {
+        (true, true) => (Verdict::Solved, None),
+        (true, false) => (
+            Verdict::Limit,
+            Some(format!(
+                "the solver stopped with status {status} before converging: the answer is feasible and verified, but not shown to be optimal"
+            )),
+        ),
+        (false, c) => {
+            let f = failure_summary(rep).unwrap_or_else(|| "not verified".into());
+            let m = if c {
+                f
+            } else {
+                format!("the solver stopped with status {status}; {f}")
+            };
+            (Verdict::NotVerified, Some(m))
+        }
+    }
+}
+
+/// Options of the direct strategy from the pipeline's.
+fn direct_options(opts: &Options, scheme: Scheme) -> DirectOptions {
+    let mut o = DirectOptions::default();
+    o.solve.verbose = opts.verbose;
+    o.solve.scheme = scheme;
+    o.solve.line_search = opts.line_search;
+    o.solve.algorithm = opts.algorithm;
+    o.solve.time_limit = Some(opts.time_limit.unwrap_or(DEFAULT_TIME_LIMIT_DIRECT));
+    o.verify = opts.verify.clone();
+    o.mesh_tol = opts.mesh_tol;
+    o
+}
+
+/// The direct polish of a verified sequenced answer: kept when it verifies
+/// with a smaller exact objective.
+fn polish_answer(problem: &Problem, seq: Outcome, opts: &Options) -> (Outcome, Polish) {
+    let o = direct_options(opts, Scheme::Trapezoidal);
+    let t = Instant::now();
+    let r = polish_direct(problem, &seq.solution, &o);
+    let secs = t.elapsed().as_secs_f64();
+    let sequenced_objective = seq.report.objective;
+    match r {
+        Ok(p) => {
+            let kept = p.report.verified
+                && p.report.objective
+                    < seq.report.objective - 1e-9 * seq.report.objective.abs().max(1.0);
+            let log = Polish {
+                objective: Some(p.report.objective),
+                verified: p.report.verified,
+                secs,
+                kept,
+                error: None,
+                sequenced_objective,
+            };
+            if kept {
+                let mut stages = seq.stages;
+                stages.extend(p.stages);
+                (Outcome { stages, ..p }, log)
+            } else {
+                (seq, log)
+            }
+        }
+        Err(e) => (
+            seq,
+            Polish {
+                objective: None,
+                verified: false,
+                secs,
+                kept: false,
+                error: Some(e.to_string()),
+                sequenced_objective,
+            },
+        ),
+    }
+}
+
+/// `sol` with every control past the first `nu` dropped (the auxiliary
+/// controls of a reformulation come after the model's).
+fn strip_controls(sol: &Solution, nu: usize) -> Solution {
+    let mut s = sol.clone();
+    for p in &mut s.phases {
+        for u in &mut p.u {
+            u.truncate(nu);
+        }
+    }
+    s
+}
+
+/// The lines a front end prints after the summary: the order moves, the
+/// polish, the judgement of a reformulated job, the order.
+pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some((log, budget)) = &r.moves {
+        for m in &log.improvements {
+            out.push(format!(
+                "order moves: objective {:.9} after {:.2} s",
+                m.objective, m.at_s
+            ));
+        }
+        out.push(format!(
+            "order moves: {} neighbouring order(s) re-solved in {:.2} s of a {} s budget, {} verified, {} improvement(s); stopped: {}",
+            log.tried,
+            log.secs,
+            budget.as_secs_f64(),
+            log.verified,
+            log.improvements.len(),
+            log.stop.describe()
+        ));
+    }
+    if r.outcome.stages.iter().any(|s| s.mesh_error.is_some()) {
+        for (k, s) in r.outcome.stages.iter().enumerate() {
+            out.push(format!(
+                "mesh pass {k}: {} intervals, largest relative ODE defect {}, objective {:.9} ({}), {:.3} s",
+                s.intervals,
+                s.mesh_error.map_or("-".to_string(), |e| format!("{e:.2e}")),
+                s.exact_objective,
+                if s.verified { "verified" } else { "not verified" },
+                s.wall.as_secs_f64()
+            ));
+        }
+    }
+    if let Some(p) = &r.polish {
+        out.push(match p.objective {
+            None => format!(
+                "direct polish: {}; sequenced answer kept",
+                p.error.as_deref().unwrap_or("no answer")
+            ),
+            Some(obj) => format!(
+                "direct polish: objective {obj:.9} ({}) vs sequenced {:.9}, {:.2} s: {}",
+                if p.verified {
+                    "verified"
+                } else {
+                    "NOT verified"
+                },
+                p.sequenced_objective,
+                p.secs,
+                if p.kept {
+                    "kept"
+                } else {
+                    "sequenced answer kept"
+                }
+            ),
+        });
+    }
+    if let Some(j) = &r.judged {
+        out.push(format!(
+            "reformulation: solved objective {:.9} ({}), objective of the model as written {:.9}",
+            r.outcome.report.objective,
+            if r.outcome.report.verified {
+                "its problem verified"
+            } else {
+                "its problem NOT verified"
+            },
+            j.report.objective
+        ));
+    }
+    let names = r.order_names(job);
+    if !names.is_empty() {
+        out.push(format!("order: {}", names.join(" -> ")));
+    }
+    out
+}

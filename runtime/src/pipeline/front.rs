@@ -1,0 +1,182 @@
+//! What every front door does after [`solve`](super::solve): write the
+//! files, print the summary, return the exit code ([`finish`]); and the
+//! whole `main` of a binary written by `tgxc build` ([`binary_main`]).
+
+use std::io::Write;
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use super::{detail_lines, solve, Error, Job, Options, Report, Strategy};
+use crate::tgraph::DataError;
+use crate::{Algorithm, Scheme};
+
+/// Writes the solution files of `result` into `out`, prints the summary
+/// (standard output; unless `quiet`) and the reason an answer is not a
+/// converged, verified one (standard error); returns the exit code (the
+/// table of [`super`]).
+pub fn finish(job: &Job, result: Result<Report, Error>, out: &Path, quiet: bool) -> u8 {
+    let r = match result {
+        Ok(r) => r,
+        Err(e) => {
+            eprint(format!("error: {e}"));
+            return e.exit_code();
+        }
+    };
+    if let Err(e) = r.write(job, out) {
+        eprint(format!("error: cannot write the solution: {e}"));
+        return 1;
+    }
+    if !quiet {
+        println!("{}", r.summary(job));
+        for l in detail_lines(job, &r) {
+            println!("{l}");
+        }
+        println!(
+            "wrote {}/solution.json, trajectory.csv, route.svg",
+            out.display()
+        );
+    }
+    if let Some(m) = &r.message {
+        let what = match r.verdict {
+            super::Verdict::Solved => "note",
+            super::Verdict::NotVerified => "not verified",
+            super::Verdict::Limit => "not converged",
+            super::Verdict::Unbounded => "unbounded",
+        };
+        eprint(format!("{what}: {m}"));
+    }
+    r.exit_code()
+}
+
+fn eprint(msg: impl std::fmt::Display) {
+    let _ = writeln!(std::io::stderr(), "{msg}");
+}
+
+/// Usage of a generated solver binary.
+pub const BINARY_USAGE: &str =
+    "usage: DATA.json [-o DIR] [--step H] [--strategy auto|direct|sequenced] \
+[--scheme trapezoidal|hermite-simpson|piecewise-constant] [--nlp auto|sqp|interior-point] \
+[--time-limit S] [--improve S] [--polish] [--log] [-q]";
+
+/// The options and paths of a generated solver binary's command line.
+#[derive(Debug)]
+pub struct BinaryArgs {
+    pub data: String,
+    pub out: String,
+    pub opts: Options,
+    pub quiet: bool,
+}
+
+fn positive(v: Option<String>) -> Option<f64> {
+    v.and_then(|s| s.parse::<f64>().ok())
+        .filter(|h| *h > 0.0 && h.is_finite())
+}
+
+/// Parses a generated solver binary's arguments (without the program
+/// name); `Err` is the usage message.
+pub fn parse_binary_args(args: impl IntoIterator<Item = String>) -> Result<BinaryArgs, String> {
+    let mut data = None;
+    let mut out = String::from("solution");
+    let mut opts = Options::default();
+    let mut quiet = false;
+    let mut it = args.into_iter();
+    let bad = |what: &str| format!("error: {what}\n{BINARY_USAGE}");
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "-o" | "--out" => out = it.next().ok_or_else(|| bad("-o needs a directory"))?,
+            "--step" => opts.step = positive(it.next()).ok_or_else(|| bad("--step needs H > 0"))?,
+            "--time-limit" => {
+                opts.time_limit = Some(Duration::from_secs_f64(
+                    positive(it.next()).ok_or_else(|| bad("--time-limit needs S > 0"))?,
+                ))
+            }
+            "--improve" => {
+                opts.improve = Some(Duration::from_secs_f64(
+                    positive(it.next()).ok_or_else(|| bad("--improve needs S > 0"))?,
+                ))
+            }
+            "--strategy" => {
+                opts.strategy = match it.next().as_deref() {
+                    Some("auto") => Strategy::Auto,
+                    Some("direct") => Strategy::Direct,
+                    Some("sequenced") => Strategy::Sequenced,
+                    _ => return Err(bad("--strategy needs auto, direct or sequenced")),
+                }
+            }
+            "--scheme" => {
+                opts.scheme = Some(match it.next().as_deref() {
+                    Some("trapezoidal") => Scheme::Trapezoidal,
+                    Some("hermite-simpson") => Scheme::HermiteSimpson,
+                    Some("piecewise-constant" | "zoh") => Scheme::PiecewiseConstant,
+                    _ => {
+                        return Err(bad(
+                            "--scheme needs trapezoidal, hermite-simpson or piecewise-constant",
+                        ))
+                    }
+                })
+            }
+            "--nlp" => {
+                opts.algorithm = match it.next().as_deref() {
+                    Some("auto") => Algorithm::Auto,
+                    Some("sqp") => Algorithm::Sqp,
+                    Some("interior-point" | "ipm") => Algorithm::InteriorPoint,
+                    _ => return Err(bad("--nlp needs auto, sqp or interior-point")),
+                }
+            }
+            "--polish" => opts.polish = true,
+            "--log" => opts.verbose = true,
+            "-q" | "--quiet" => quiet = true,
+            "-h" | "--help" => return Err(BINARY_USAGE.to_string()),
+            s if s.starts_with('-') => return Err(bad(&format!("unknown option `{s}`"))),
+            _ if data.is_none() => data = Some(a),
+            _ => return Err(bad("one data file only")),
+        }
+    }
+    let data = data.ok_or_else(|| bad("a data file is needed"))?;
+    Ok(BinaryArgs {
+        data,
+        out,
+        opts,
+        quiet,
+    })
+}
+
+/// The whole `main` of a solver binary written by `tgxc build`: reads the
+/// data file named on the command line, builds the job with `job`, solves
+/// it with [`solve`] and finishes as `tgxc solve` does ([`finish`]).
+/// Exit codes: the table of [`super`] (2 for a usage error).
+pub fn binary_main(job: fn(&str) -> Result<Job, DataError>) -> ExitCode {
+    ExitCode::from(binary_run(std::env::args().skip(1), job))
+}
+
+/// [`binary_main`] over given arguments (without the program name);
+/// returns the exit code.
+pub fn binary_run(
+    args: impl IntoIterator<Item = String>,
+    job: impl Fn(&str) -> Result<Job, DataError>,
+) -> u8 {
+    let a = match parse_binary_args(args) {
+        Ok(a) => a,
+        Err(usage) => {
+            eprint(usage);
+            return 2;
+        }
+    };
+    let text = match std::fs::read_to_string(&a.data) {
+        Ok(t) => t,
+        Err(e) => {
+            eprint(format!("error: {}: {e}", a.data));
+            return 1;
+        }
+    };
+    let job = match job(&text) {
+        Ok(j) => j,
+        Err(e) => {
+            eprint(format!("error: {}: {e}", a.data));
+            return 1;
+        }
+    };
+    let r = solve(&job, &a.opts);
+    finish(&job, r, Path::new(&a.out), a.quiet)
+}

@@ -1,0 +1,109 @@
+//! Textbook optimal control problems written in `.tgx`
+//! (`tests/models/ocp/*.tgx`, discovered from the directory) solved by
+//! `tgxc solve` under every collocation scheme: each must end converged
+//! and verified (exit 0) at its known optimum. The optimum and the
+//! tolerance are the model file's first line: `// expect: objective V rel R`.
+//! A second line `// gap: SCHEME ... (why)` names schemes that may end
+//! without a verified answer (a known gap, stated in the README); even
+//! there, a verified answer must lie within the tolerance, and no answer
+//! may be verified below the optimum (a discretisation exploited).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The optimum, its tolerance and the schemes of a `// gap:` line.
+fn expectation(model: &Path) -> (f64, f64, Vec<String>) {
+    let text = std::fs::read_to_string(model).expect("model");
+    let mut lines = text.lines();
+    let line = lines.next().unwrap_or_default();
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let (v, r) = match words[..] {
+        ["//", "expect:", "objective", v, "rel", r] => {
+            (v.parse().expect("optimum"), r.parse().expect("tolerance"))
+        }
+        _ => panic!(
+            "{}: first line must be `// expect: objective V rel R`",
+            model.display()
+        ),
+    };
+    let gaps = lines
+        .next()
+        .and_then(|l| l.strip_prefix("// gap: "))
+        .map(|l| {
+            l.split_whitespace()
+                .take_while(|w| !w.starts_with('('))
+                .map(String::from)
+                .collect()
+        })
+        .unwrap_or_default();
+    (v, r, gaps)
+}
+
+#[test]
+fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
+    let dir = root().join("tests/models/ocp");
+    let mut models: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("corpus")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "tgx"))
+        .collect();
+    models.sort();
+    assert!(models.len() >= 4);
+    let mut failures = Vec::new();
+    for model in &models {
+        let (optimum, rel, gaps) = expectation(model);
+        for scheme in [
+            None,
+            Some("trapezoidal"),
+            Some("hermite-simpson"),
+            Some("piecewise-constant"),
+        ] {
+            let name = model.file_stem().unwrap_or_default().to_string_lossy();
+            let out = std::env::temp_dir().join(format!(
+                "tgxc-ocp-{}-{name}-{}",
+                std::process::id(),
+                scheme.unwrap_or("default")
+            ));
+            let mut cmd = Command::new(env!("CARGO_BIN_EXE_tgxc"));
+            cmd.arg("solve")
+                .arg(model)
+                .arg("--out")
+                .arg(&out)
+                .arg("--quiet");
+            if let Some(s) = scheme {
+                cmd.args(["--scheme", s]);
+            }
+            let o = cmd.output().expect("tgxc runs");
+            let text = std::fs::read_to_string(out.join("solution.json")).unwrap_or_default();
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+            let objective = v["objective"].as_f64().unwrap_or(f64::NAN);
+            let err = (objective - optimum).abs() / optimum.abs().max(1.0);
+            let line = format!(
+                "{name} [{}]: exit {:?}, status {}, verified {}, objective {objective:.9} (optimum {optimum}, rel. error {err:.1e})",
+                scheme.unwrap_or("default"),
+                o.status.code(),
+                v["status"],
+                v["verified"]
+            );
+            eprintln!("{line}");
+            // The default scheme of these (direct-strategy) models is trapezoidal.
+            let gap = gaps.iter().any(|g| g == scheme.unwrap_or("trapezoidal"));
+            let verified = v["verified"] == true;
+            let below = verified && objective < optimum - rel * optimum.abs().max(1.0);
+            let ok = match o.status.code() {
+                Some(0) => err <= rel,
+                Some(3 | 5) if gap => !below,
+                _ => false,
+            };
+            if !ok || below {
+                failures.push(format!("{line}\n{}", String::from_utf8_lossy(&o.stderr)));
+            }
+            let _ = std::fs::remove_dir_all(&out);
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
