@@ -419,10 +419,14 @@ def evaluate(row, which, data, sol):
     row["flags"] = []
     row["status"] = str(sol.get("status"))
     row["verified"] = bool(sol.get("verified"))
-    if rc not in (0, 3):
+    # Exit codes (tgxc solve --help): 0 converged + verified, 3 not
+    # verified, 5 verified at an iteration / time limit, 6 diverging.
+    if rc not in (0, 3, 5):
         row["flags"].append(f"exit {rc}: {row.get('stderr', '')}")
-    if (rc == 0) != row["verified"]:
+    if (rc in (0, 5)) != row["verified"]:
         row["flags"].append(f"exit {rc} but verified = {row['verified']}")
+    if rc == 5:
+        row["flags"].append("verified at a limit (exit 5)")
     if which == "ktsp":
         tf, t0 = num_or_none(sol.get("tf")), num_or_none(sol.get("t0"))
         row["ours"] = None if tf is None or t0 is None else tf - t0

@@ -160,7 +160,7 @@ fn solve_timed(model: &Path, data: &Path, out: &Path) -> (i32, String, f64) {
         .arg("--out")
         .arg(out)
         .arg("--quiet");
-    if data.as_os_str().len() > 0 {
+    if !data.as_os_str().is_empty() {
         cmd.arg("--data").arg(data);
     }
     let o = cmd.output().expect("run tgxc");

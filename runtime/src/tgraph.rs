@@ -1242,8 +1242,13 @@ pub mod spec {
                     };
                     let key: Vec<i64> = f.loops.iter().map(|&l| v[l]).collect();
                     fun_pos.insert((k, key), functionals.len());
+                    let target = if set.index.is_none() {
+                        set.name.clone()
+                    } else {
+                        format!("{}[{m}]", set.name)
+                    };
                     functionals.push(Functional {
-                        name: format!("{}[{}[{m}]]", f.letter, set.name),
+                        name: format!("{}[{target}]", f.letter),
                         kind,
                         family: f.set,
                         member,
