@@ -1,9 +1,9 @@
 //! Corpus tests for the semantic checks.
 //!
 //! * `tests/models/err/sem_*.tgx` (with `sem_*.json` as the data file when
-//!   present): the rendered diagnostics must equal `sem_*.stderr` exactly.
-//!   Run with `UPDATE_EXPECT=1` to rewrite the expected files (then review
-//!   the diff).
+//!   present): the rendered diagnostics must equal the insta snapshot
+//!   `sem_*.snap` next to the model (`cargo insta review`, or
+//!   `INSTA_UPDATE=always`, the one blessing switch of every snapshot test).
 //! * every example model `examples/*.tgx` passes the check, with its data
 //!   file `examples/data/<name>.json` when there is one, and without data
 //!   when it has inline defaults (or uses no data at all).
@@ -59,27 +59,22 @@ fn semantic_error_corpus() {
     let dir = root().join("tests/models/err");
     let files = sorted_files(&dir, "sem_", ".tgx");
     assert!(files.len() >= 10, "corpus too small: {files:?}");
-    let update = std::env::var_os("UPDATE_EXPECT").is_some();
-    let mut failures = Vec::new();
     for f in files {
         let data = f.with_extension("json");
         let out = run(&f, data.exists().then_some(data.as_path()));
         let got = out.render();
         assert!(!got.is_empty(), "{}: no diagnostics", f.display());
-        let expect_path = f.with_extension("stderr");
-        if update {
-            std::fs::write(&expect_path, &got).expect("write expected");
-            continue;
-        }
-        let want = std::fs::read_to_string(&expect_path).unwrap_or_default();
-        if got != want {
-            failures.push(format!(
-                "=== {} ===\n--- expected\n{want}\n--- got\n{got}",
-                f.display()
-            ));
-        }
+        let mut settings = insta::Settings::clone_current();
+        settings.set_snapshot_path(&dir);
+        settings.set_prepend_module_to_snapshot(false);
+        settings.set_omit_expression(true);
+        let stem = f
+            .file_stem()
+            .expect("model name")
+            .to_string_lossy()
+            .into_owned();
+        settings.bind(|| insta::assert_snapshot!(stem, got));
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
@@ -132,14 +127,17 @@ fn examples_pass_check() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-    // FIXME: the example catalog is written by another helper; when it
-    // exists, every model with a data file must have been checked against it.
-    let with_data = models
+    // The catalog: every example ships a data set, and each was checked
+    // against it (a model without `examples/data/<name>.json` fails here).
+    assert!(models.len() >= 13, "{} examples", models.len());
+    let missing: Vec<String> = models
         .iter()
         .filter(|m| {
             let stem = m.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-            ex.join("data").join(format!("{stem}.json")).exists()
+            !ex.join("data").join(format!("{stem}.json")).exists()
         })
-        .count();
-    assert_eq!(checked_with_data, with_data);
+        .map(|m| m.display().to_string())
+        .collect();
+    assert!(missing.is_empty(), "examples without data: {missing:?}");
+    assert_eq!(checked_with_data, models.len());
 }

@@ -1,7 +1,8 @@
 //! Parse-error corpus: `tests/models/err/parse_*.tgx`, each with the exact
-//! rendered diagnostics in `parse_*.stderr` next to it. Regenerate the
-//! expected files with `BLESS=1 cargo test -p tgx-lang --test parse_errors`
-//! (and review the diff). `sem_*` files belong to the semantic tests.
+//! rendered diagnostics in the insta snapshot `parse_*.snap` next to it
+//! (review changes with `cargo insta review`, or rewrite with
+//! `INSTA_UPDATE=always`, the one blessing switch of every snapshot and
+//! corpus test). `sem_*` files belong to the semantic tests.
 
 use std::path::Path;
 use tgx_lang::diag;
@@ -23,7 +24,6 @@ fn parse_error_corpus() {
         .collect();
     files.sort();
     assert!(files.len() >= 20, "parse error corpus is missing");
-    let bless = std::env::var_os("BLESS").is_some();
     let mut failures = Vec::new();
     for f in files {
         let bytes = std::fs::read(&f).unwrap();
@@ -46,18 +46,7 @@ fn parse_error_corpus() {
         let src = String::from_utf8_lossy(&bytes);
         let text = diag::render(&diags, &name, &src);
         assert!(!text.contains('\x1b'), "{name}: colour in plain rendering");
-        let expected_path = f.with_extension("stderr");
-        if bless {
-            std::fs::write(&expected_path, &text).unwrap();
-            continue;
-        }
-        let expected = std::fs::read_to_string(&expected_path).unwrap_or_default();
-        if expected != text {
-            failures.push(format!(
-                "{name}: rendered diagnostics differ\n--- expected ({})\n{expected}\n--- actual\n{text}",
-                expected_path.display()
-            ));
-        }
+        corpus_snapshot(&f, &text);
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
@@ -77,4 +66,18 @@ fn json_form_of_a_parse_error() {
     assert_eq!(v[0]["message"], "expected `;`, found `y`");
     assert_eq!(v[0]["help"], "statements in a block are separated by `;`");
     assert_eq!(v[0]["secondary"][0]["column"], 19);
+}
+
+/// The insta snapshot `<model>.snap` next to a corpus model.
+fn corpus_snapshot(model: &Path, text: &str) {
+    let mut settings = insta::Settings::clone_current();
+    settings.set_snapshot_path(model.parent().expect("corpus dir"));
+    settings.set_prepend_module_to_snapshot(false);
+    settings.set_omit_expression(true);
+    let stem = model
+        .file_stem()
+        .expect("model name")
+        .to_string_lossy()
+        .into_owned();
+    settings.bind(|| insta::assert_snapshot!(stem, text));
 }

@@ -2,8 +2,9 @@
 //! extra dependencies and without a nested `cargo` build): every
 //! `tests/ui/*.rs` is compiled by `rustc` against the `tgx-macros` proc-macro
 //! library Cargo built for this test, and rustc's diagnostics (text and
-//! span) must equal `tests/ui/*.stderr`. Set `TGX_UI_BLESS=1` to rewrite
-//! the expectations.
+//! span) must equal the insta snapshot `tests/ui/*.snap` (`cargo insta
+//! review`, or `INSTA_UPDATE=always`, the one blessing switch of every
+//! snapshot test).
 //!
 //! The expansion of a failing model is a `compile_error!` only, so the
 //! cases need no other crate; the proc-macro library is self-contained.
@@ -68,26 +69,21 @@ fn macro_error_messages() {
     cases.sort();
     assert!(cases.len() >= 3, "{cases:?}");
     let out = std::env::temp_dir().join(format!("tgx-macros-ui-{}.rmeta", std::process::id()));
-    let bless = std::env::var_os("TGX_UI_BLESS").is_some();
-    let mut mismatches = Vec::new();
     for case in &cases {
         let (ok, stderr) = compile(&lib, case, &out);
         assert!(!ok, "{}: compiled, expected errors", case.display());
-        let expected_path = case.with_extension("stderr");
-        if bless {
-            std::fs::write(&expected_path, &stderr).expect("write .stderr");
-            continue;
-        }
-        let expected = std::fs::read_to_string(&expected_path).unwrap_or_default();
-        if expected != stderr {
-            mismatches.push(format!(
-                "{}:\n--- expected\n{expected}\n--- got\n{stderr}",
-                case.display()
-            ));
-        }
+        let mut settings = insta::Settings::clone_current();
+        settings.set_snapshot_path(&ui);
+        settings.set_prepend_module_to_snapshot(false);
+        settings.set_omit_expression(true);
+        let stem = case
+            .file_stem()
+            .expect("case name")
+            .to_string_lossy()
+            .into_owned();
+        settings.bind(|| insta::assert_snapshot!(stem, stderr));
     }
     let _ = std::fs::remove_file(&out);
-    assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
 }
 
 #[test]
