@@ -201,7 +201,7 @@ pub fn run(a: &Args) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let opts = a.options();
+    let mut opts = a.options();
     let progress = (!a.quiet && !a.log).then(|| {
         let pb = indicatif::ProgressBar::new_spinner();
         pb.set_message(format!(
@@ -212,6 +212,22 @@ pub fn run(a: &Args) -> ExitCode {
         pb.enable_steady_tick(Duration::from_millis(120));
         pb
     });
+    // A progress line every few seconds: the spinner's message on a
+    // terminal, a line on standard error otherwise (logs, CI).
+    if let Some(pb) = &progress {
+        let pb = pb.clone();
+        let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+        opts.progress = Some(pipeline::progress_lines(
+            pipeline::PROGRESS_EVERY,
+            move |line| {
+                if terminal {
+                    pb.set_message(line);
+                } else {
+                    eprint(line);
+                }
+            },
+        ));
+    }
     let result = pipeline::solve(&job, &opts);
     if let Some(pb) = &progress {
         pb.finish_and_clear();

@@ -611,6 +611,16 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
         // The crate's complementarity measure assumes exactly zero
         // multipliers on inactive sides; report the interior point's own.
         res.compl = e0.compl;
+        if let Some(p) = &opts.progress {
+            (p.0)(&crate::Iterate {
+                algorithm: "interior point",
+                iteration: iter,
+                objective: nlp.f_raw,
+                primal: res.primal,
+                dual: res.dual,
+                elapsed: start.elapsed().as_secs_f64(),
+            });
+        }
         if opts.verbose {
             if iter.is_multiple_of(10) {
                 eprintln!(

@@ -215,6 +215,34 @@ pub struct SolveOptions {
     /// NLP algorithm. Default [`Algorithm::Auto`] (the interior point, the
     /// SQP when it does not converge), as `tgxc solve` uses.
     pub algorithm: Algorithm,
+    /// Called after every NLP iteration (both algorithms) with where the
+    /// solve stands: front ends print progress from it. `None`: silent.
+    pub progress: Option<Progress>,
+}
+
+/// Where an NLP solve stands, for [`SolveOptions::progress`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Iterate {
+    /// `"interior point"` or `"SQP"`.
+    pub algorithm: &'static str,
+    pub iteration: usize,
+    /// The NLP's objective at the iterate.
+    pub objective: f64,
+    /// Scaled constraint violation and dual residual.
+    pub primal: f64,
+    pub dual: f64,
+    /// Seconds since this NLP solve started.
+    pub elapsed: f64,
+}
+
+/// A progress callback ([`SolveOptions::progress`]).
+#[derive(Clone)]
+pub struct Progress(pub Arc<dyn Fn(&Iterate) + Send + Sync>);
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Progress(..)")
+    }
 }
 
 /// Which NLP algorithm [`solve`] runs on the transcription.
@@ -281,6 +309,7 @@ impl Default for SolveOptions {
             scaling: Scaling::Auto,
             line_search: LineSearch::default(),
             algorithm: Algorithm::default(),
+            progress: None,
         }
     }
 }

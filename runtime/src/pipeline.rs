@@ -44,7 +44,10 @@ use crate::{Algorithm, LineSearch, Scheme, Solution, Status};
 
 mod front;
 mod presolve;
-pub use front::{binary_main, binary_run, finish, parse_binary_args, BinaryArgs, BINARY_USAGE};
+pub use front::{
+    binary_main, binary_run, finish, parse_binary_args, progress_lines, BinaryArgs, BINARY_USAGE,
+    PROGRESS_EVERY,
+};
 pub use presolve::presolve;
 
 /// Mesh step of every front door: about one collocation interval per this
@@ -116,6 +119,8 @@ pub struct Options {
     /// functionals: the largest relative ODE defect of a mesh interval
     /// ([`crate::strategy::DEFAULT_MESH_TOL`]).
     pub mesh_tol: f64,
+    /// Called after every NLP iteration of every stage (progress lines).
+    pub progress: Option<crate::Progress>,
 }
 
 impl Default for Options {
@@ -132,6 +137,7 @@ impl Default for Options {
             verbose: false,
             verify: Tolerances::default(),
             mesh_tol: crate::strategy::DEFAULT_MESH_TOL,
+            progress: None,
         }
     }
 }
@@ -392,6 +398,7 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
                 ..SequencedOptions::default()
             };
             o.solve.verbose = opts.verbose;
+            o.solve.progress = opts.progress.clone();
             if let Some(s) = opts.scheme {
                 o.solve.scheme = s;
             }
@@ -483,6 +490,7 @@ fn judge_verdict(sol: &Solution, rep: &crate::verify::Report) -> (Verdict, Optio
 fn direct_options(opts: &Options, scheme: Scheme) -> DirectOptions {
     let mut o = DirectOptions::default();
     o.solve.verbose = opts.verbose;
+    o.solve.progress = opts.progress.clone();
     o.solve.scheme = scheme;
     o.solve.line_search = opts.line_search;
     o.solve.algorithm = opts.algorithm;

@@ -443,6 +443,16 @@ pub(crate) fn solve(model: &dyn crate::Model, opts: &SolveOptions) -> Result<Sol
     let status;
     loop {
         let res = residuals(&nlp, &z, &lam, &mu, &bd, &mut work);
+        if let Some(p) = &opts.progress {
+            (p.0)(&crate::Iterate {
+                algorithm: "SQP",
+                iteration: iter,
+                objective: nlp.f_raw,
+                primal: res.primal,
+                dual: res.dual,
+                elapsed: start.elapsed().as_secs_f64(),
+            });
+        }
         if opts.verbose {
             if iter.is_multiple_of(10) {
                 eprintln!(

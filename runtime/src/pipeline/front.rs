@@ -7,9 +7,46 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
 use super::{detail_lines, solve, Error, Job, Options, Report, Strategy};
 use crate::tgraph::DataError;
-use crate::{Algorithm, Scheme};
+use crate::{Algorithm, Iterate, Progress, Scheme};
+
+/// Seconds between progress lines of a long solve.
+pub const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+
+/// A progress callback that hands `sink` one line at most every `every`
+/// (and the first after `every`): wall time since the pipeline started,
+/// which NLP solve this is (a strategy runs several: stages, repairs,
+/// mesh passes, order moves), its algorithm, iteration, objective,
+/// constraint violation and dual residual.
+pub fn progress_lines(every: Duration, sink: impl Fn(String) + Send + Sync + 'static) -> Progress {
+    let start = Instant::now();
+    // (NLP solves seen, when the last line was written)
+    let state = Mutex::new((0usize, start));
+    Progress(Arc::new(move |it: &Iterate| {
+        let Ok(mut st) = state.lock() else { return };
+        if it.iteration == 0 {
+            st.0 += 1;
+        }
+        if st.1.elapsed() < every {
+            return;
+        }
+        st.1 = Instant::now();
+        sink(format!(
+            "[{:7.1} s] NLP solve {} ({}), iteration {}: objective {:.6e}, violation {:.1e}, dual {:.1e}",
+            start.elapsed().as_secs_f64(),
+            st.0.max(1),
+            it.algorithm,
+            it.iteration,
+            it.objective,
+            it.primal,
+            it.dual
+        ));
+    }))
+}
 
 /// Writes the solution files of `result` into `out`, prints the summary
 /// (standard output; unless `quiet`) and the reason an answer is not a
@@ -156,13 +193,16 @@ pub fn binary_run(
     args: impl IntoIterator<Item = String>,
     job: impl Fn(&str) -> Result<Job, DataError>,
 ) -> u8 {
-    let a = match parse_binary_args(args) {
+    let mut a = match parse_binary_args(args) {
         Ok(a) => a,
         Err(usage) => {
             eprint(usage);
             return 2;
         }
     };
+    if !a.quiet && !a.opts.verbose {
+        a.opts.progress = Some(progress_lines(PROGRESS_EVERY, eprint));
+    }
     let text = match std::fs::read_to_string(&a.data) {
         Ok(t) => t,
         Err(e) => {
@@ -179,4 +219,51 @@ pub fn binary_run(
     };
     let r = solve(&job, &a.opts);
     finish(&job, r, Path::new(&a.out), a.quiet)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_lines_count_nlp_solves_and_throttle() {
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        let sink = {
+            let lines = lines.clone();
+            move |l: String| lines.lock().expect("lock").push(l)
+        };
+        let it = |iteration, objective| Iterate {
+            algorithm: "SQP",
+            iteration,
+            objective,
+            primal: 1e-3,
+            dual: 2e-4,
+            elapsed: 0.0,
+        };
+        // Every call writes when the interval is zero.
+        let p = progress_lines(Duration::ZERO, sink);
+        for (k, obj) in [(0, 3.0), (1, 2.5), (0, 2.0)] {
+            (p.0)(&it(k, obj));
+        }
+        let got = lines.lock().expect("lock").clone();
+        assert_eq!(got.len(), 3);
+        assert!(
+            got[1].ends_with("NLP solve 1 (SQP), iteration 1: objective 2.500000e0, violation 1.0e-3, dual 2.0e-4"),
+            "{}",
+            got[1]
+        );
+        assert!(
+            got[2].contains("NLP solve 2 (SQP), iteration 0"),
+            "{}",
+            got[2]
+        );
+        // A long interval writes nothing at first.
+        let quiet = Arc::new(Mutex::new(0usize));
+        let q = quiet.clone();
+        let p = progress_lines(Duration::from_secs(3600), move |_| {
+            *q.lock().expect("lock") += 1
+        });
+        (p.0)(&it(0, 1.0));
+        assert_eq!(*quiet.lock().expect("lock"), 0);
+    }
 }
