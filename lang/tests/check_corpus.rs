@@ -8,6 +8,9 @@
 //!   file `examples/data/<name>.json` when there is one, and without data
 //!   when it has inline defaults (or uses no data at all).
 
+mod common;
+
+use common::corpus_snapshot;
 use std::path::{Path, PathBuf};
 use tgx_lang::driver;
 
@@ -64,16 +67,7 @@ fn semantic_error_corpus() {
         let out = run(&f, data.exists().then_some(data.as_path()));
         let got = out.render();
         assert!(!got.is_empty(), "{}: no diagnostics", f.display());
-        let mut settings = insta::Settings::clone_current();
-        settings.set_snapshot_path(&dir);
-        settings.set_prepend_module_to_snapshot(false);
-        settings.set_omit_expression(true);
-        let stem = f
-            .file_stem()
-            .expect("model name")
-            .to_string_lossy()
-            .into_owned();
-        settings.bind(|| insta::assert_snapshot!(stem, got));
+        corpus_snapshot(&f, &got);
     }
 }
 

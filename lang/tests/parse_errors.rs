@@ -4,6 +4,9 @@
 //! `INSTA_UPDATE=always`, the one blessing switch of every snapshot and
 //! corpus test). `sem_*` files belong to the semantic tests.
 
+mod common;
+
+use common::corpus_snapshot;
 use std::path::Path;
 use tgx_lang::diag;
 use tgx_lang::parse::parse_bytes;
@@ -66,18 +69,4 @@ fn json_form_of_a_parse_error() {
     assert_eq!(v[0]["message"], "expected `;`, found `y`");
     assert_eq!(v[0]["help"], "statements in a block are separated by `;`");
     assert_eq!(v[0]["secondary"][0]["column"], 19);
-}
-
-/// The insta snapshot `<model>.snap` next to a corpus model.
-fn corpus_snapshot(model: &Path, text: &str) {
-    let mut settings = insta::Settings::clone_current();
-    settings.set_snapshot_path(model.parent().expect("corpus dir"));
-    settings.set_prepend_module_to_snapshot(false);
-    settings.set_omit_expression(true);
-    let stem = model
-        .file_stem()
-        .expect("model name")
-        .to_string_lossy()
-        .into_owned();
-    settings.bind(|| insta::assert_snapshot!(stem, text));
 }
