@@ -56,6 +56,10 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
     let mut failures = Vec::new();
     for model in &models {
         let (optimum, rel, gaps) = expectation(model);
+        let maximize = std::fs::read_to_string(model)
+            .unwrap_or_default()
+            .lines()
+            .any(|l| l.trim_start().starts_with("maximize"));
         for scheme in [
             None,
             Some("trapezoidal"),
@@ -93,7 +97,15 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
             // The default scheme of these (direct-strategy) models is trapezoidal.
             let gap = gaps.iter().any(|g| g == scheme.unwrap_or("trapezoidal"));
             let verified = v["verified"] == true;
-            let below = verified && objective < optimum - rel * optimum.abs().max(1.0);
+            // Better than the optimum (below it when minimising, above
+            // when maximising) by more than the tolerance: exploited.
+            let slack = rel * optimum.abs().max(1.0);
+            let below = verified
+                && if maximize {
+                    objective > optimum + slack
+                } else {
+                    objective < optimum - slack
+                };
             let ok = match o.status.code() {
                 Some(0) => err <= rel,
                 Some(3 | 5) if gap => !below,
