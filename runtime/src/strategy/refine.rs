@@ -67,6 +67,8 @@ pub fn interval_errors(
     let mut out = Vec::with_capacity(times.len().saturating_sub(1));
     let mut f = vec![0.0; nx];
     let mut ks = vec![vec![0.0; nx]; 4];
+    // The RK4 stage state, reused across stages and intervals.
+    let mut xs = vec![0.0; nx];
     let mut path_out: Vec<Vec<f64>> = problem.path.iter().map(|p| vec![0.0; p.lo.len()]).collect();
     for w in times.windows(2) {
         let (a, b) = (w[0], w[1]);
@@ -91,9 +93,9 @@ pub fn interval_errors(
                 (ta + hs - nudge, 1.0),
             ];
             for (j, &(ts, c)) in stages.iter().enumerate() {
-                let xs: Vec<f64> = (0..nx)
-                    .map(|i| x[i] + if j == 0 { 0.0 } else { c * hs * ks[j - 1][i] })
-                    .collect();
+                for i in 0..nx {
+                    xs[i] = x[i] + if j == 0 { 0.0 } else { c * hs * ks[j - 1][i] };
+                }
                 point(ts, Some(&xs), &mut v);
                 v[nv - 1] = ta + c * hs;
                 problem
