@@ -622,6 +622,62 @@ impl Tables<'_> {
         Ok(quote! { KRef { kernel: Arc::new(#ty), params: vec![#(#ps),*] } })
     }
 
+    fn krefs(&self, ks: &[KRef]) -> Result<TokenStream, Error> {
+        let ks = ks
+            .iter()
+            .map(|k| self.kref(k))
+            .collect::<Result<Vec<_>, Error>>()?;
+        Ok(quote! { vec![#(#ks),*] })
+    }
+
+    fn geom(&self, g: &spec::GeomSpec) -> Result<TokenStream, Error> {
+        use spec::GeomSpec as G;
+        let two = |a: &G, b: &G| -> Result<(TokenStream, TokenStream), Error> {
+            Ok((self.geom(a)?, self.geom(b)?))
+        };
+        Ok(match g {
+            G::Ellipse {
+                center,
+                axes,
+                angle,
+            } => {
+                let (c, a) = (self.krefs(center)?, self.krefs(axes)?);
+                let an = opt(angle, |k| self.kref(k))?;
+                quote! { GeomSpec::Ellipse { center: #c, axes: #a, angle: #an } }
+            }
+            G::Box { lo, hi } => {
+                let (l, h) = (self.krefs(lo)?, self.krefs(hi)?);
+                quote! { GeomSpec::Box { lo: #l, hi: #h } }
+            }
+            G::Polygon { vertices } => {
+                let vs = vertices
+                    .iter()
+                    .map(|[x, y]| {
+                        let (x, y) = (self.kref(x)?, self.kref(y)?);
+                        Ok(quote! { [#x, #y] })
+                    })
+                    .collect::<Result<Vec<_>, Error>>()?;
+                quote! { GeomSpec::Polygon { vertices: vec![#(#vs),*] } }
+            }
+            G::HalfSpace { normal, offset } => {
+                let (n, o) = (self.krefs(normal)?, self.kref(offset)?);
+                quote! { GeomSpec::HalfSpace { normal: #n, offset: #o } }
+            }
+            G::Union(a, b) => {
+                let (a, b) = two(a, b)?;
+                quote! { GeomSpec::Union(Box::new(#a), Box::new(#b)) }
+            }
+            G::Intersect(a, b) => {
+                let (a, b) = two(a, b)?;
+                quote! { GeomSpec::Intersect(Box::new(#a), Box::new(#b)) }
+            }
+            G::Minus(a, b) => {
+                let (a, b) = two(a, b)?;
+                quote! { GeomSpec::Minus(Box::new(#a), Box::new(#b)) }
+            }
+        })
+    }
+
     fn var(&self, v: &spec::VarSpec) -> Result<TokenStream, Error> {
         let name = &v.name;
         let lo = opt(&v.lo, |k| self.kref(k))?;
@@ -727,21 +783,7 @@ impl Tables<'_> {
                     let (a, b) = (self.kref(a)?, self.kref(b)?);
                     Ok(quote! { (#a, #b) })
                 })?;
-                let geometry = opt(&st.geometry, |g| {
-                    Ok(match g {
-                        spec::GeomSpec::Ellipse { center, axes, angle } => {
-                            let (c0, c1) = (self.kref(&center[0])?, self.kref(&center[1])?);
-                            let (a0, a1) = (self.kref(&axes[0])?, self.kref(&axes[1])?);
-                            let an = opt(angle, |k| self.kref(k))?;
-                            quote! { GeomSpec::Ellipse { center: [#c0, #c1], axes: [#a0, #a1], angle: #an } }
-                        }
-                        spec::GeomSpec::Box { lo, hi } => {
-                            let (l0, l1) = (self.kref(&lo[0])?, self.kref(&lo[1])?);
-                            let (h0, h1) = (self.kref(&hi[0])?, self.kref(&hi[1])?);
-                            quote! { GeomSpec::Box { lo: [#l0, #l1], hi: [#h0, #h1] } }
-                        }
-                    })
-                })?;
+                let geometry = opt(&st.geometry, |g| self.geom(g))?;
                 let coords = usizes(&st.coords);
                 Ok(quote! {
                     SetSpec { name: #n.to_string(), role: #role, phi: #phi, index: #index,

@@ -845,11 +845,22 @@ impl Builder<'_, '_> {
                 }],
             )
         };
+        let many = |b: &mut Self, es: &[ExprId]| -> Result<Vec<KRef>, Error> {
+            es.iter().map(|&e| one(b, "geom", e)).collect()
+        };
+        let pair = |b: &mut Self, x: &ir::SetShape, y: &ir::SetShape| -> Result<_, Error> {
+            match (b.geometry(x, params)?, b.geometry(y, params)?) {
+                (Some(x), Some(y)) => Ok(Some((Box::new(x), Box::new(y)))),
+                _ => Ok(None),
+            }
+        };
         Ok(match s {
-            ir::SetShape::Ball { center, radius } if center.len() == 2 => {
+            ir::SetShape::Ball { center, radius } => {
+                let center = many(self, center)?;
+                let r = one(self, "geom", *radius)?;
                 Some(spec::GeomSpec::Ellipse {
-                    center: [one(self, "geom", center[0])?, one(self, "geom", center[1])?],
-                    axes: [one(self, "geom", *radius)?, one(self, "geom", *radius)?],
+                    axes: vec![r; center.len()],
+                    center,
                     angle: None,
                 })
             }
@@ -857,19 +868,36 @@ impl Builder<'_, '_> {
                 center,
                 axes,
                 angle,
-            } if center.len() == 2 && axes.len() == 2 => Some(spec::GeomSpec::Ellipse {
-                center: [one(self, "geom", center[0])?, one(self, "geom", center[1])?],
-                axes: [one(self, "geom", axes[0])?, one(self, "geom", axes[1])?],
+            } if center.len() == axes.len() => Some(spec::GeomSpec::Ellipse {
+                center: many(self, center)?,
+                axes: many(self, axes)?,
                 angle: match angle {
-                    Some(a) => Some(one(self, "geom", *a)?),
-                    None => None,
+                    Some(a) if center.len() == 2 => Some(one(self, "geom", *a)?),
+                    _ => None,
                 },
             }),
-            ir::SetShape::Box { lo, hi } if lo.len() == 2 && hi.len() == 2 => {
-                Some(spec::GeomSpec::Box {
-                    lo: [one(self, "geom", lo[0])?, one(self, "geom", lo[1])?],
-                    hi: [one(self, "geom", hi[0])?, one(self, "geom", hi[1])?],
-                })
+            ir::SetShape::Box { lo, hi } if lo.len() == hi.len() => Some(spec::GeomSpec::Box {
+                lo: many(self, lo)?,
+                hi: many(self, hi)?,
+            }),
+            ir::SetShape::Polygon { vertices } => Some(spec::GeomSpec::Polygon {
+                vertices: vertices
+                    .iter()
+                    .map(|[x, y]| Ok([one(self, "geom", *x)?, one(self, "geom", *y)?]))
+                    .collect::<Result<_, Error>>()?,
+            }),
+            ir::SetShape::HalfSpace { normal, offset } => Some(spec::GeomSpec::HalfSpace {
+                normal: many(self, normal)?,
+                offset: one(self, "geom", *offset)?,
+            }),
+            ir::SetShape::Union(x, y) => {
+                pair(self, x, y)?.map(|(x, y)| spec::GeomSpec::Union(x, y))
+            }
+            ir::SetShape::Intersect(x, y) => {
+                pair(self, x, y)?.map(|(x, y)| spec::GeomSpec::Intersect(x, y))
+            }
+            ir::SetShape::Minus(x, y) => {
+                pair(self, x, y)?.map(|(x, y)| spec::GeomSpec::Minus(x, y))
             }
             _ => None,
         })

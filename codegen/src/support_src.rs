@@ -166,6 +166,9 @@ pub fn apply_max_over(
             }
             m.params = params;
             if vertices.len() == blocks {
+                m.shape = Some(::tgx_runtime::shape::Shape::Polygon {
+                    vertices: vertices.clone(),
+                });
                 m.geometry = Some(Geometry::Polygon { vertices });
             }
         }

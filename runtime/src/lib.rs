@@ -64,6 +64,7 @@ pub mod model;
 pub mod output;
 pub mod pipeline;
 pub mod problems;
+pub mod shape;
 pub mod strategy;
 pub mod tgraph;
 pub mod verify;

@@ -911,6 +911,7 @@ mod tests {
             o[0] = ((v[0] - p[0]).abs() / p[2]).max((v[1] - p[1]).abs() / p[2]) - 1.0
         };
         let city = |index: i64, c: [f64; 2], geometry: Option<Geometry>| Member {
+            shape: None,
             index,
             params: vec![c[0], c[1], 0.5],
             window: None,
@@ -974,6 +975,7 @@ mod tests {
                     phi: Arc::new(K(5, 3, 1, Box::new(square))),
                     members: vec![
                         Member {
+                            shape: None,
                             index: 1,
                             params: vec![3.5, 1.0, 0.5],
                             window: None,
@@ -983,6 +985,7 @@ mod tests {
                             }),
                         },
                         Member {
+                            shape: None,
                             index: 2,
                             params: vec![0.5, 3.0, 0.5],
                             window: None,

@@ -26,6 +26,7 @@
 use std::sync::Arc;
 
 use crate::model::{EvalError, Pattern};
+pub use crate::shape::Shape;
 
 /// A vector function `y = F(input; params)` with fixed sparse derivatives.
 ///
@@ -108,8 +109,12 @@ pub struct Member {
     /// Time window `[ta, tb]` during which the member counts (cities) or
     /// applies (forbidden sets); `None` = always.
     pub window: Option<(f64, f64)>,
-    /// Geometry for plotting / exact checks, where known.
+    /// Geometry for plotting / exact checks, where known: the plane
+    /// primitive among [`Member::shape`]s.
     pub geometry: Option<Geometry>,
+    /// The member's exact shape at `t = 0` in the label space (any
+    /// dimension, set algebra included), where the front end knows it.
+    pub shape: Option<Shape>,
 }
 
 /// A family of sets sharing one set function: inside iff `phi(v; params) <= 0`,
@@ -758,18 +763,84 @@ pub mod spec {
     }
 
     /// Geometry at `t = 0`; every kernel is over the phase point and is
-    /// evaluated at `v = 0`.
+    /// evaluated at `v = 0`. Evaluated into a [`crate::shape::Shape`].
     #[derive(Clone)]
     pub enum GeomSpec {
+        /// Disk / ball (equal axes) or ellipse / ellipsoid; `angle` in the
+        /// plane only.
         Ellipse {
-            center: [KRef; 2],
-            axes: [KRef; 2],
+            center: Vec<KRef>,
+            axes: Vec<KRef>,
             angle: Option<KRef>,
         },
         Box {
-            lo: [KRef; 2],
-            hi: [KRef; 2],
+            lo: Vec<KRef>,
+            hi: Vec<KRef>,
         },
+        Polygon {
+            vertices: Vec<[KRef; 2]>,
+        },
+        HalfSpace {
+            normal: Vec<KRef>,
+            offset: KRef,
+        },
+        Union(std::boxed::Box<GeomSpec>, std::boxed::Box<GeomSpec>),
+        Intersect(std::boxed::Box<GeomSpec>, std::boxed::Box<GeomSpec>),
+        Minus(std::boxed::Box<GeomSpec>, std::boxed::Box<GeomSpec>),
+    }
+
+    impl GeomSpec {
+        fn eval(&self, env: &Env, v: &[i64], what: &str) -> Result<Shape, DataError> {
+            let vals = |ks: &[KRef]| -> Result<Vec<f64>, DataError> {
+                ks.iter().map(|k| env.value(k, v, what)).collect()
+            };
+            let pair = |a: &GeomSpec, b: &GeomSpec| -> Result<_, DataError> {
+                Ok((
+                    std::boxed::Box::new(a.eval(env, v, what)?),
+                    std::boxed::Box::new(b.eval(env, v, what)?),
+                ))
+            };
+            Ok(match self {
+                GeomSpec::Ellipse {
+                    center,
+                    axes,
+                    angle,
+                } => Shape::Ellipse {
+                    center: vals(center)?,
+                    axes: vals(axes)?,
+                    angle: match angle {
+                        Some(a) => env.value(a, v, what)?,
+                        None => 0.0,
+                    },
+                },
+                GeomSpec::Box { lo, hi } => Shape::Box {
+                    lo: vals(lo)?,
+                    hi: vals(hi)?,
+                },
+                GeomSpec::Polygon { vertices } => Shape::Polygon {
+                    vertices: vertices
+                        .iter()
+                        .map(|[x, y]| Ok([env.value(x, v, what)?, env.value(y, v, what)?]))
+                        .collect::<Result<_, DataError>>()?,
+                },
+                GeomSpec::HalfSpace { normal, offset } => Shape::HalfSpace {
+                    normal: vals(normal)?,
+                    offset: env.value(offset, v, what)?,
+                },
+                GeomSpec::Union(a, b) => {
+                    let (a, b) = pair(a, b)?;
+                    Shape::Union(a, b)
+                }
+                GeomSpec::Intersect(a, b) => {
+                    let (a, b) = pair(a, b)?;
+                    Shape::Intersect(a, b)
+                }
+                GeomSpec::Minus(a, b) => {
+                    let (a, b) = pair(a, b)?;
+                    Shape::Minus(a, b)
+                }
+            })
+        }
     }
 
     #[derive(Clone)]
@@ -1166,43 +1237,18 @@ pub mod spec {
                         }
                         None => None,
                     };
-                    let geometry = match &s.geometry {
-                        Some(GeomSpec::Ellipse {
-                            center,
-                            axes,
-                            angle,
-                        }) => Some(Geometry::Ellipse {
-                            center: [
-                                env.value(&center[0], &v, &s.name)?,
-                                env.value(&center[1], &v, &s.name)?,
-                            ],
-                            axes: [
-                                env.value(&axes[0], &v, &s.name)?,
-                                env.value(&axes[1], &v, &s.name)?,
-                            ],
-                            angle: match angle {
-                                Some(a) => env.value(a, &v, &s.name)?,
-                                None => 0.0,
-                            },
-                        }),
-                        Some(GeomSpec::Box { lo, hi }) => Some(Geometry::Box {
-                            lo: [
-                                env.value(&lo[0], &v, &s.name)?,
-                                env.value(&lo[1], &v, &s.name)?,
-                            ],
-                            hi: [
-                                env.value(&hi[0], &v, &s.name)?,
-                                env.value(&hi[1], &v, &s.name)?,
-                            ],
-                        }),
+                    let shape = match &s.geometry {
+                        Some(g) => Some(g.eval(&env, &v, &s.name)?),
                         None => None,
                     };
+                    let geometry = shape.as_ref().and_then(Shape::plane);
                     pos.insert(index, members.len());
                     members.push(Member {
                         index,
                         params: env.params(&s.phi, &v)?,
                         window,
                         geometry,
+                        shape,
                     });
                 }
                 member_pos.push(pos);

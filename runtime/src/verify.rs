@@ -834,6 +834,7 @@ mod tests {
             o[0] = ((v[0] - p[0]).powi(2) + (v[1] - p[1]).powi(2)) / (p[2] * p[2]) - 1.0
         };
         let member = |c: [f64; 2], r: f64| Member {
+            shape: None,
             index: 1,
             params: vec![c[0], c[1], r],
             window: None,

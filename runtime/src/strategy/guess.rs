@@ -405,6 +405,9 @@ pub struct Seed {
     /// at it pulled [`INSET`] of the way toward the city's interior, less
     /// when that route would not fit a travel budget).
     pub waypoints: Vec<[f64; 2]>,
+    /// Per visited member, in order: the cell of its shape the visit uses
+    /// ([`crate::shape::cells`]; 0 for a convex primitive).
+    pub cells: Vec<usize>,
 }
 
 /// Fraction of the way from a close-enough waypoint toward the city's
@@ -472,7 +475,14 @@ pub fn seed(problem: &Problem, hints: &Hints, speed_fraction: f64) -> Option<See
 struct Plane {
     /// `(family, member)` of every city member with geometry.
     cities: Vec<(usize, usize)>,
+    /// The geometry of each city the tour sees: its own, or for a shape
+    /// made of several convex cells (set algebra) the chosen cell's
+    /// polygon.
     city_geo: Vec<Geometry>,
+    /// Per city, the convex cells a visit may use (one for a primitive)
+    /// and the one chosen.
+    choices: Vec<Vec<Geometry>>,
+    chosen: Vec<usize>,
     obstacles: Vec<Geometry>,
     start: [f64; 2],
     end: [f64; 2],
@@ -480,20 +490,52 @@ struct Plane {
     points: Vec<[f64; 2]>,
 }
 
+/// The convex plane pieces of a member: its geometry, or the polygons of
+/// its shape's cells (set algebra); empty when neither is known.
+fn plane_cells(m: &crate::tgraph::Member) -> Vec<Geometry> {
+    if let Some(g) = &m.geometry {
+        return vec![g.clone()];
+    }
+    let Some(shape) = m.shape.as_ref().filter(|s| s.dim() == Some(2)) else {
+        return Vec::new();
+    };
+    crate::shape::cells(shape)
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|c| c.polygon())
+        .map(|vertices| Geometry::Polygon { vertices })
+        .collect()
+}
+
+fn area_of(g: &Geometry) -> f64 {
+    let (lo, hi) = super::order::bbox(g);
+    (hi[0] - lo[0]) * (hi[1] - lo[1])
+}
+
 impl Plane {
     fn of(problem: &Problem, hints: &Hints) -> Option<Plane> {
         let mut cities = Vec::new();
         let mut city_geo = Vec::new();
+        let mut choices = Vec::new();
+        let mut chosen = Vec::new();
         let mut obstacles = Vec::new();
         for (fi, fam) in problem.sets.iter().enumerate() {
             for (mi, m) in fam.members.iter().enumerate() {
-                match (fam.role, &m.geometry) {
-                    (SetRole::City, Some(g)) => {
+                let parts = plane_cells(m);
+                match fam.role {
+                    SetRole::City if !parts.is_empty() => {
+                        // The largest cell first; the visits' neighbours
+                        // pick the cell once the order is known.
+                        let best = (0..parts.len())
+                            .max_by(|&a, &b| area_of(&parts[a]).total_cmp(&area_of(&parts[b])))
+                            .unwrap_or(0);
                         cities.push((fi, mi));
-                        city_geo.push(g.clone());
+                        city_geo.push(parts[best].clone());
+                        chosen.push(best);
+                        choices.push(parts);
                     }
-                    (SetRole::Forbidden, Some(g)) => obstacles.push(g.clone()),
-                    _ => {}
+                    SetRole::Forbidden => obstacles.extend(parts),
+                    SetRole::City => {}
                 }
             }
         }
@@ -507,12 +549,66 @@ impl Plane {
         Some(Plane {
             cities,
             city_geo,
+            choices,
+            chosen,
             obstacles,
             start,
             end,
             points,
         })
     }
+}
+
+/// For cities of several cells: picks each visit's cell as the one the
+/// walk between its neighbours' waypoints reaches most cheaply and
+/// re-optimises the waypoints on the same order, until no pick changes
+/// (at most 4 rounds).
+fn settle_cells(
+    mut inst: Instance,
+    mut tr: tour::Tour,
+    choices: &[Vec<Geometry>],
+    chosen: &mut [usize],
+) -> (Instance, tour::Tour) {
+    if choices.iter().all(|c| c.len() <= 1) {
+        return (inst, tr);
+    }
+    let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    for _ in 0..4 {
+        let mut changed = false;
+        for (k, &c) in tr.order.iter().enumerate() {
+            if choices[c].len() <= 1 {
+                continue;
+            }
+            let prev = if k == 0 {
+                inst.start
+            } else {
+                tr.waypoints[k - 1]
+            };
+            let next = tr.waypoints.get(k + 1).copied().unwrap_or(inst.end);
+            let cost = |g: &Geometry| {
+                let q = tour::best_point(g, prev, next);
+                d(prev, q) + d(q, next)
+            };
+            let best = (0..choices[c].len())
+                .min_by(|&a, &b| cost(&choices[c][a]).total_cmp(&cost(&choices[c][b])))
+                .unwrap_or(0);
+            if best != chosen[c] && cost(&choices[c][best]) < cost(&choices[c][chosen[c]]) - 1e-12 {
+                chosen[c] = best;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        let geo = choices
+            .iter()
+            .zip(chosen.iter())
+            .map(|(g, &k)| g[k].clone())
+            .collect();
+        inst = Instance::with_obstacles(inst.start, inst.end, geo, inst.obstacles.clone(), None);
+        tr = tour::optimize_waypoints(&inst, &tr.order);
+    }
+    (inst, tr)
 }
 
 /// Close-enough length (optimal waypoints, obstacle detours estimated) of
@@ -554,6 +650,8 @@ pub fn seed_with_order(
     let Plane {
         cities,
         city_geo,
+        choices,
+        mut chosen,
         obstacles,
         start,
         end,
@@ -619,6 +717,7 @@ pub fn seed_with_order(
             }
         }
     };
+    let (inst, tr) = settle_cells(inst, tr, &choices, &mut chosen);
     let mut frac = INSET;
     let (inset, legs, length) = loop {
         // Bare visits (no dwell time) only need to be strictly inside:
@@ -876,6 +975,7 @@ pub fn seed_with_order(
         tf,
         stops: times,
         guess,
+        cells: tr.order.iter().map(|&c| chosen[c]).collect(),
         waypoints: tr.waypoints,
     })
 }
@@ -1008,6 +1108,7 @@ mod tests {
     fn op3() -> Problem {
         let mut p = one_city();
         let disk = |c: [f64; 2]| Member {
+            shape: None,
             index: 1,
             params: vec![c[0], c[1], 0.5],
             window: None,

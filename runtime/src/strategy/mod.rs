@@ -15,6 +15,7 @@ pub mod guess;
 pub mod moves;
 pub mod order;
 pub mod refine;
+mod rows;
 pub mod sequenced;
 pub mod tour;
 
@@ -664,6 +665,7 @@ pub(crate) mod tests {
                 role: SetRole::City,
                 phi: Arc::new(AdKernel(Disk)),
                 members: vec![Member {
+                    shape: None,
                     index: 1,
                     params: vec![2.0, 0.0, 0.5],
                     window: None,

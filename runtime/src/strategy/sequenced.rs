@@ -31,7 +31,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use super::direct::Unsupported;
-use super::{guess, solve_stage, Outcome, StrategyError};
+use super::{guess, rows, solve_stage, Outcome, StrategyError};
 use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
 use crate::tgraph::{Bound, FunctionalKind, Problem, SetRole};
 use crate::verify::{Report, Tolerances};
@@ -272,134 +272,26 @@ fn differentiable_at(problem: &Problem, u: &[f64]) -> bool {
     true
 }
 
-/// `n_e · (x[cols]) - b_e` per edge `e` of a fixed convex polygon or box
-/// city over the phase point: the exact, smooth form of "inside" (one
-/// linear row per edge) where the family's set function is a max over
-/// edges, which a local solver sees as nonsmooth at every corner.
-struct EdgeRows {
-    nv: usize,
-    cols: [usize; 2],
-    /// Unit outward normals and offsets.
-    normal: Vec<[f64; 2]>,
-    offset: Vec<f64>,
-}
-
-impl crate::tgraph::PointFn for EdgeRows {
-    fn nin(&self) -> usize {
-        self.nv
-    }
-    fn nparam(&self) -> usize {
-        0
-    }
-    fn nout(&self) -> usize {
-        self.normal.len()
-    }
-    fn eval(&self, v: &[f64], _: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
-        let (x, y) = (v[self.cols[0]], v[self.cols[1]]);
-        for ((o, n), b) in out.iter_mut().zip(&self.normal).zip(&self.offset) {
-            *o = n[0] * x + n[1] * y - b;
-        }
-        Ok(())
-    }
-    fn jac_pattern(&self) -> Pattern {
-        let mut p = Pattern::new(self.normal.len(), self.nv);
-        for e in 0..self.normal.len() {
-            p.push(e, self.cols[0]);
-            p.push(e, self.cols[1]);
-        }
-        p
-    }
-    fn jac(&self, _: &[f64], _: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
-        for (e, n) in self.normal.iter().enumerate() {
-            vals[2 * e] = n[0];
-            vals[2 * e + 1] = n[1];
-        }
-        Ok(())
-    }
-    fn hess_pattern(&self) -> Pattern {
-        Pattern::new(self.nv, self.nv)
-    }
-    fn hess(&self, _: &[f64], _: &[f64], _: &[f64], _: &mut [f64]) -> Result<(), EvalError> {
-        Ok(())
-    }
-}
-
-/// The edge rows of a city member whose set function is not smooth (a box
-/// or convex polygon, fixed in time, on a label that is two states), or
-/// `None` to keep the family's own set function.
-fn edge_rows(problem: &Problem, pos: Option<[usize; 2]>, f: usize, m: usize) -> Option<Bound> {
-    use crate::tgraph::Geometry;
-    let fam = &problem.sets[f];
-    let pos = pos?;
-    if !(fam.coords.is_empty() || fam.coords == [0, 1]) {
-        return None;
-    }
-    let nv = problem.nv();
-    // Moving or label-dependent beyond the two position states: keep phi.
-    let jp = fam.phi.jac_pattern();
-    if jp.cols.iter().any(|&c| c != pos[0] && c != pos[1]) {
-        return None;
-    }
-    let verts: Vec<[f64; 2]> = match fam.members[m].geometry.as_ref()? {
-        Geometry::Box { lo, hi } => vec![
-            [lo[0], lo[1]],
-            [hi[0], lo[1]],
-            [hi[0], hi[1]],
-            [lo[0], hi[1]],
-        ],
-        Geometry::Polygon { vertices } => vertices.clone(),
-        Geometry::Ellipse { .. } => return None,
-    };
-    let k = verts.len();
-    if k < 3 {
-        return None;
-    }
-    let area: f64 = (0..k)
-        .map(|i| {
-            let (a, b) = (verts[i], verts[(i + 1) % k]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum();
-    let sign = if area >= 0.0 { 1.0 } else { -1.0 };
-    let (mut normal, mut offset) = (Vec::with_capacity(k), Vec::with_capacity(k));
-    for i in 0..k {
-        let (a, b) = (verts[i], verts[(i + 1) % k]);
-        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-        let len = ex.hypot(ey);
-        if len <= 1e-12 {
-            continue;
-        }
-        // Outward normal of a counter-clockwise edge: (ey, -ex).
-        let n = [sign * ey / len, -sign * ex / len];
-        normal.push(n);
-        offset.push(n[0] * a[0] + n[1] * a[1]);
-    }
-    if normal.len() < 3
-        || !normal
-            .iter()
-            .flatten()
-            .chain(&offset)
-            .all(|v| v.is_finite())
-    {
-        return None;
-    }
-    Some(Bound {
-        kernel: std::sync::Arc::new(EdgeRows {
-            nv,
-            cols: pos,
-            normal,
-            offset,
-        }),
-        params: Vec::new(),
-    })
-}
-
 impl<'a> SequencedModel<'a> {
     /// Builds the model of `problem` for the visiting `order` of city
-    /// members `(family, member)`.
+    /// members `(family, member)`, each dwell in the first cell of its
+    /// member's shape.
     pub fn new(
         problem: &'a Problem,
         order: &[(usize, usize)],
+        margins: Margins,
+    ) -> Result<Self, Unsupported> {
+        Self::with_cells(problem, order, &[], margins)
+    }
+
+    /// [`SequencedModel::new`] with the cell of each visit's member
+    /// ([`crate::shape::cells`]) its dwell is held in (`cells[j]` for visit
+    /// `j`; cell 0 where `cells` is short). Members that are one convex
+    /// primitive have one cell.
+    pub fn with_cells(
+        problem: &'a Problem,
+        order: &[(usize, usize)],
+        cells: &[usize],
         margins: Margins,
     ) -> Result<Self, Unsupported> {
         let nx = problem.nx();
@@ -417,7 +309,10 @@ impl<'a> SequencedModel<'a> {
             }
         }
         let visit_of = |f: usize, m: usize| order.iter().position(|&c| c == (f, m));
-        let position = guess::infer_hints(problem).ok().and_then(|h| h.position);
+        let position: Vec<usize> = guess::infer_hints(problem)
+            .ok()
+            .and_then(|h| h.position)
+            .map_or_else(Vec::new, |p| p.to_vec());
         for f in &problem.functionals {
             if problem.sets[f.family].role != SetRole::City {
                 return Err(Unsupported::sequenced(format!(
@@ -446,17 +341,30 @@ impl<'a> SequencedModel<'a> {
                 kinds.push(RowKind::Path);
             }
         }
-        for fam in problem.sets.iter().filter(|f| f.role == SetRole::Forbidden) {
-            for m in &fam.members {
+        for (fi, fam) in problem.sets.iter().enumerate() {
+            if fam.role != SetRole::Forbidden {
+                continue;
+            }
+            for (mi, m) in fam.members.iter().enumerate() {
                 // A windowed forbidden set is held at all times: conservative.
-                common.push(Bound {
-                    kernel: fam.phi.clone(),
-                    params: m.params.clone(),
+                let parts = rows::forbid_parts(problem, &position, fi, mi).unwrap_or_else(|| {
+                    vec![Bound {
+                        kernel: fam.phi.clone(),
+                        params: m.params.clone(),
+                    }]
                 });
-                lo.push(0.0);
-                hi.push(f64::INFINITY);
-                names.push(format!("outside {}[{}]", fam.name, m.index));
-                kinds.push(RowKind::Forbid);
+                let np = parts.len();
+                for (k, part) in parts.into_iter().enumerate() {
+                    common.push(part);
+                    lo.push(0.0);
+                    hi.push(f64::INFINITY);
+                    names.push(if np == 1 {
+                        format!("outside {}", fam.member_name(mi))
+                    } else {
+                        format!("outside {} (part {})", fam.member_name(mi), k + 1)
+                    });
+                    kinds.push(RowKind::Forbid);
+                }
             }
         }
         let integrals: Vec<Bound> = problem.integrals.iter().map(|(_, b)| b.clone()).collect();
@@ -482,16 +390,12 @@ impl<'a> SequencedModel<'a> {
                 });
                 let fam = &problem.sets[f];
                 let mem = &fam.members[m];
-                if let Some(rows) = edge_rows(problem, position, f, m) {
+                let cell = cells.get(j).copied().unwrap_or(0);
+                if let Some(rows) = rows::city_rows(problem, &position, f, m, cell) {
                     for e in 0..rows.kernel.nout() {
                         plo.push(f64::NEG_INFINITY);
                         phi.push(0.0);
-                        pnames.push(format!(
-                            "inside {}[{}] (edge {})",
-                            fam.name,
-                            mem.index,
-                            e + 1
-                        ));
+                        pnames.push(format!("inside {} (edge {})", fam.member_name(m), e + 1));
                         pkinds.push(RowKind::City);
                     }
                     bounds.push(rows);
@@ -502,7 +406,7 @@ impl<'a> SequencedModel<'a> {
                     });
                     plo.push(f64::NEG_INFINITY);
                     phi.push(0.0);
-                    pnames.push(format!("inside {}[{}]", fam.name, mem.index));
+                    pnames.push(format!("inside {}", fam.member_name(m)));
                     pkinds.push(RowKind::City);
                 }
                 window = mem.window;
@@ -1042,7 +946,7 @@ pub fn solve_sequenced(
     let mut prev: Option<Solution> = None;
     let mut last: Option<(Solution, Report)> = None;
     for attempt in 0..=opts.repairs {
-        let model = SequencedModel::new(problem, &order, margins.clone())?;
+        let model = SequencedModel::with_cells(problem, &order, &seed.cells, margins.clone())?;
         let mut so = opts.solve.clone();
         // Piecewise-constant controls hold u_i at both ends of interval i,
         // so an algebraic label (a control tied to the states by a path
