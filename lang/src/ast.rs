@@ -398,6 +398,9 @@ impl UnOp {
 }
 
 impl SetOp {
+    /// Every set operator, for tests that cover the grammar.
+    pub const ALL: [SetOp; 3] = [SetOp::Union, SetOp::Intersect, SetOp::Minus];
+
     pub fn as_str(self) -> &'static str {
         match self {
             SetOp::Union => "union",

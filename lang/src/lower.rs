@@ -275,8 +275,11 @@ pub fn did_you_mean<'c>(
 /// States without dynamics reported one by one; the rest get one error.
 const MAX_MISSING_DYNAMICS: usize = 20;
 
-const FUNCTIONALS: &[&str] = &["T", "D", "W", "R", "S"];
-const SHAPES: &[&str] = &["disk", "ball", "ellipse", "box", "polygon", "halfspace"];
+/// The vertex functionals (`T[C]`, …), in the conformance test too.
+pub const FUNCTIONALS: &[&str] = &["T", "D", "W", "R", "S"];
+/// The set shapes the language knows (`disk(c, r)`, …): the conformance
+/// test (tests/conformance.rs) builds an instance of each.
+pub const SHAPES: &[&str] = &["disk", "ball", "ellipse", "box", "polygon", "halfspace"];
 const NORMS: &[&str] = &["norm", "norm1", "norm2", "norminf"];
 const DISTS: &[&str] = &["dist", "dist1", "dist2", "distinf"];
 

@@ -381,7 +381,12 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
             return Err(Error::Infeasible(why));
         }
     }
-    let has_geometry = hints.as_ref().is_some_and(|h| h.position.is_some());
+    // A position in the plane, or cities of another dimension whose
+    // coordinates are states (strategy::space).
+    let has_geometry = match crate::strategy::space::dimension(problem) {
+        Some(d) => matches!(crate::strategy::space::infer(problem, d), Ok(Some(_))),
+        None => hints.as_ref().is_some_and(|h| h.position.is_some()),
+    };
     let strategy = match opts.strategy {
         Strategy::Auto if has_geometry => Strategy::Sequenced,
         Strategy::Auto => Strategy::Direct,

@@ -29,7 +29,7 @@ use super::order::{anchors, best_order, Surrogate};
 use super::tour::{self, Instance, SearchOptions};
 
 /// Jacobian of a bound kernel as dense rows at `v`.
-fn dense_jac(b: &crate::tgraph::Bound, v: &[f64]) -> Result<Vec<Vec<f64>>, EvalError> {
+pub(super) fn dense_jac(b: &crate::tgraph::Bound, v: &[f64]) -> Result<Vec<Vec<f64>>, EvalError> {
     let p = b.kernel.jac_pattern();
     let mut vals = vec![0.0; p.nnz()];
     b.kernel.jac(v, &b.params, &mut vals)?;
@@ -41,12 +41,12 @@ fn dense_jac(b: &crate::tgraph::Bound, v: &[f64]) -> Result<Vec<Vec<f64>>, EvalE
 }
 
 /// The single column of `row` with a non-zero entry, if it is exactly 1.
-fn unit(row: &[f64]) -> Option<usize> {
+pub(super) fn unit(row: &[f64]) -> Option<usize> {
     let nz: Vec<usize> = (0..row.len()).filter(|&c| row[c] != 0.0).collect();
     (nz.len() == 1 && (row[nz[0]] - 1.0).abs() < 1e-12).then(|| nz[0])
 }
 
-fn probe_point(problem: &Problem) -> Vec<f64> {
+pub(super) fn probe_point(problem: &Problem) -> Vec<f64> {
     let mut v = vec![0.0; problem.nv()];
     let vars = problem
         .states
@@ -164,35 +164,11 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
         // Start / end from affine endpoint equalities on x(t0), x(tf).
         let ep = &problem.endpoint;
         let ne = problem.ne();
-        let e0 = vec![0.0; ne];
-        let mut out0 = vec![0.0; ep.lo.len() + 1];
-        ep.f.kernel.eval(&e0, &ep.f.params, &mut out0)?;
-        let je = dense_jac(&ep.f, &e0)?;
-        let mut start = [None, None];
-        let mut end = [None, None];
-        for r in 0..ep.lo.len() {
-            if ep.lo[r] != ep.hi[r] || !ep.lo[r].is_finite() {
-                continue;
-            }
-            let nz: Vec<usize> = (0..ne).filter(|&c| je[r + 1][c] != 0.0).collect();
-            if nz.len() != 1 {
-                continue;
-            }
-            let c = nz[0];
-            let x = (ep.lo[r] - out0[r + 1]) / je[r + 1][c];
-            for k in 0..2 {
-                if c == 1 + pos[k] {
-                    start[k] = Some(x);
-                }
-                if c == 2 + nx + pos[k] {
-                    end[k] = Some(x);
-                }
-            }
-        }
-        if let (None, [Some(a), Some(b)]) = (h.start, start) {
+        let (start, end, out0, je) = endpoint_fixes(problem, &pos)?;
+        if let (None, &[Some(a), Some(b)]) = (h.start, &start[..]) {
             h.start = Some([a, b]);
         }
-        if let (None, [Some(a), Some(b)]) = (h.end, end) {
+        if let (None, &[Some(a), Some(b)]) = (h.end, &end[..]) {
             h.end = Some([a, b]);
         }
         // Dwell lower bounds: rows `c·F_k + b0 >= lo` with a single entry.
@@ -253,7 +229,7 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
                 _ => None,
             };
             if let Some(cols) = cols {
-                h.max_speed = max_norm(problem, cols, &v)?;
+                h.max_speed = max_norm(problem, &cols, &v)?;
             }
         }
         if let (None, Some(vel)) = (h.max_accel, h.velocity) {
@@ -263,12 +239,51 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
             if let [Some(a), Some(b)] = d[..] {
                 if a >= nx && b >= nx && a != b && a < nx + problem.nu() && b < nx + problem.nu() {
                     h.acceleration = Some([a - nx, b - nx]);
-                    h.max_accel = max_norm(problem, [a, b], &v)?;
+                    h.max_accel = max_norm(problem, &[a, b], &v)?;
                 }
             }
         }
     }
     Ok(h)
+}
+
+/// Start and end of the position columns `pos` where an affine endpoint
+/// equality fixes `x(t0)` / `x(tf)` alone, with the endpoint function's
+/// value and Jacobian at `e = 0`.
+#[allow(clippy::type_complexity)]
+pub(super) fn endpoint_fixes(
+    problem: &Problem,
+    pos: &[usize],
+) -> Result<(Vec<Option<f64>>, Vec<Option<f64>>, Vec<f64>, Vec<Vec<f64>>), EvalError> {
+    let nx = problem.nx();
+    let ep = &problem.endpoint;
+    let ne = problem.ne();
+    let e0 = vec![0.0; ne];
+    let mut out0 = vec![0.0; ep.lo.len() + 1];
+    ep.f.kernel.eval(&e0, &ep.f.params, &mut out0)?;
+    let je = dense_jac(&ep.f, &e0)?;
+    let mut start = vec![None; pos.len()];
+    let mut end = vec![None; pos.len()];
+    for r in 0..ep.lo.len() {
+        if ep.lo[r] != ep.hi[r] || !ep.lo[r].is_finite() {
+            continue;
+        }
+        let nz: Vec<usize> = (0..ne).filter(|&c| je[r + 1][c] != 0.0).collect();
+        if nz.len() != 1 {
+            continue;
+        }
+        let c = nz[0];
+        let x = (ep.lo[r] - out0[r + 1]) / je[r + 1][c];
+        for (k, &p) in pos.iter().enumerate() {
+            if c == 1 + p {
+                start[k] = Some(x);
+            }
+            if c == 2 + nx + p {
+                end[k] = Some(x);
+            }
+        }
+    }
+    Ok((start, end, out0, je))
 }
 
 /// A state `θ` with `(x', y') = V (cos θ, sin θ)` for the position states,
@@ -315,7 +330,11 @@ fn heading(
 /// states, position-rate or acceleration controls) along the axes and
 /// diagonals that every bound and path constraint on those columns alone
 /// allows.
-fn max_norm(problem: &Problem, cols: [usize; 2], v0: &[f64]) -> Result<Option<f64>, EvalError> {
+pub(super) fn max_norm(
+    problem: &Problem,
+    cols: &[usize],
+    v0: &[f64],
+) -> Result<Option<f64>, EvalError> {
     let nx = problem.nx();
     let bounds: Vec<(f64, f64)> = cols
         .iter()
@@ -329,12 +348,25 @@ fn max_norm(problem: &Problem, cols: [usize; 2], v0: &[f64]) -> Result<Option<f6
         })
         .collect();
     let mut best = f64::INFINITY;
+    // Probe directions: the axes and diagonals (in the plane both
+    // diagonals, otherwise the main one).
+    let n = cols.len();
+    let mut dirs: Vec<Vec<f64>> = (0..n)
+        .map(|k| (0..n).map(|j| if j == k { 1.0 } else { 0.0 }).collect())
+        .collect();
     let s2 = std::f64::consts::FRAC_1_SQRT_2;
-    for d in [[1.0, 0.0], [0.0, 1.0], [s2, s2], [-s2, s2]] {
+    if n == 2 {
+        dirs.push(vec![s2, s2]);
+        dirs.push(vec![-s2, s2]);
+    } else if n > 2 {
+        dirs.push(vec![1.0 / (n as f64).sqrt(); n]);
+    }
+    for d in dirs {
         let ok = |s: f64| -> Result<bool, EvalError> {
             let mut v = v0.to_vec();
-            v[cols[0]] = s * d[0];
-            v[cols[1]] = s * d[1];
+            for (&c, &dk) in cols.iter().zip(&d) {
+                v[c] = s * dk;
+            }
             for (k, &(lo, hi)) in bounds.iter().enumerate() {
                 let x = s * d[k];
                 if x < lo - 1e-12 || x > hi + 1e-12 {
@@ -521,7 +553,19 @@ impl Plane {
         let mut obstacles = Vec::new();
         for (fi, fam) in problem.sets.iter().enumerate() {
             for (mi, m) in fam.members.iter().enumerate() {
-                let parts = plane_cells(m);
+                let mut parts = plane_cells(m);
+                if let (SetRole::City, true, None, Some(pos)) =
+                    (fam.role, parts.is_empty(), &m.shape, hints.position)
+                {
+                    // An implicit city: a stand-in polygon from its set
+                    // function (the dwell keeps the set function itself).
+                    let from = hints.start.unwrap_or([0.0, 0.0]);
+                    if let Some(g) = super::implicit::stand_in(problem, fi, mi, &pos, &from)
+                        .and_then(|s| s.plane())
+                    {
+                        parts.push(g);
+                    }
+                }
                 match fam.role {
                     SetRole::City if !parts.is_empty() => {
                         // The largest cell first; the visits' neighbours
@@ -983,9 +1027,9 @@ pub fn seed_with_order(
 /// Rest-to-rest travel along a straight segment at acceleration `am` and
 /// speed at most `vm` (accelerate, coast, brake: the time-optimal profile).
 #[derive(Clone, Copy, Debug)]
-struct Profile {
-    vm: f64,
-    am: f64,
+pub(super) struct Profile {
+    pub(super) vm: f64,
+    pub(super) am: f64,
 }
 
 impl Profile {
@@ -1000,7 +1044,7 @@ impl Profile {
     }
 
     /// Time at which the rest-to-rest traversal of `len` has covered `d`.
-    fn time_at(&self, len: f64, d: f64) -> f64 {
+    pub(super) fn time_at(&self, len: f64, d: f64) -> f64 {
         if len <= 0.0 {
             return 0.0;
         }
@@ -1017,7 +1061,7 @@ impl Profile {
         }
     }
 
-    fn duration(&self, len: f64) -> f64 {
+    pub(super) fn duration(&self, len: f64) -> f64 {
         if len <= 0.0 {
             return 0.0;
         }
@@ -1028,7 +1072,7 @@ impl Profile {
     /// Distance covered, speed and acceleration along the segment at time
     /// `tau` of a traversal lasting `dt` (the profile stretched to `dt`
     /// when `dt` exceeds the minimum).
-    fn at(&self, len: f64, dt: f64, tau: f64) -> (f64, f64, f64) {
+    pub(super) fn at(&self, len: f64, dt: f64, tau: f64) -> (f64, f64, f64) {
         if len <= 0.0 || dt <= 0.0 {
             return (0.0, 0.0, 0.0);
         }
@@ -1051,7 +1095,7 @@ impl Profile {
 
 /// Dwell of a member in the guess: the largest lower bound of a
 /// time-on-task functional on it, plus 10%.
-fn dwell_of(problem: &Problem, hints: &Hints, c: (usize, usize)) -> f64 {
+pub(super) fn dwell_of(problem: &Problem, hints: &Hints, c: (usize, usize)) -> f64 {
     problem
         .functionals
         .iter()
@@ -1062,7 +1106,7 @@ fn dwell_of(problem: &Problem, hints: &Hints, c: (usize, usize)) -> f64 {
         * 1.1
 }
 
-fn mid_of(lo: f64, hi: f64) -> f64 {
+pub(super) fn mid_of(lo: f64, hi: f64) -> f64 {
     match (lo.is_finite(), hi.is_finite()) {
         (true, true) => 0.5 * (lo + hi),
         (true, false) => lo.max(0.0),

@@ -12,11 +12,13 @@
 
 pub mod direct;
 pub mod guess;
+mod implicit;
 pub mod moves;
 pub mod order;
 pub mod refine;
 mod rows;
 pub mod sequenced;
+pub mod space;
 pub mod tour;
 
 use std::time::Duration;

@@ -31,7 +31,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use super::direct::Unsupported;
-use super::{guess, rows, solve_stage, Outcome, StrategyError};
+use super::{guess, rows, solve_stage, space, Outcome, StrategyError};
 use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
 use crate::tgraph::{Bound, FunctionalKind, Problem, SetRole};
 use crate::verify::{Report, Tolerances};
@@ -309,10 +309,16 @@ impl<'a> SequencedModel<'a> {
             }
         }
         let visit_of = |f: usize, m: usize| order.iter().position(|&c| c == (f, m));
-        let position: Vec<usize> = guess::infer_hints(problem)
-            .ok()
-            .and_then(|h| h.position)
-            .map_or_else(Vec::new, |p| p.to_vec());
+        let position: Vec<usize> = match space::dimension(problem) {
+            Some(d) => space::infer(problem, d)
+                .ok()
+                .flatten()
+                .map_or_else(Vec::new, |h| h.position),
+            None => guess::infer_hints(problem)
+                .ok()
+                .and_then(|h| h.position)
+                .map_or_else(Vec::new, |p| p.to_vec()),
+        };
         for f in &problem.functionals {
             if problem.sets[f.family].role != SetRole::City {
                 return Err(Unsupported::sequenced(format!(
@@ -909,14 +915,20 @@ pub fn solve_sequenced(
     } else {
         opts.speed_fraction
     };
-    let seed = guess::seed_with_order(problem, &hints, fraction, opts.order.as_deref())
-        .ok_or_else(|| {
-            Unsupported(
-                "the sequenced strategy needs the vehicle's position among the states \
+    let seed = match space::dimension(problem) {
+        Some(d) => match space::infer(problem, d)? {
+            Some(sh) => space::seed(problem, &hints, &sh, fraction, opts.order.as_deref()),
+            None => None,
+        },
+        None => guess::seed_with_order(problem, &hints, fraction, opts.order.as_deref()),
+    }
+    .ok_or_else(|| {
+        Unsupported(
+            "the sequenced strategy needs the vehicle's position among the states \
                  and city geometry to build a visiting order; use the direct strategy"
-                    .into(),
-            )
-        })?;
+                .into(),
+        )
+    })?;
     let order = seed.order.clone();
     if opts.solve.verbose {
         eprintln!(

@@ -1,0 +1,501 @@
+//! Orders and guesses for label spaces other than the plane (docs/SOLVING.md
+//! §2, "Other dimensions"): a drone visiting balls and boxes in 3D, a
+//! point on a line visiting intervals.
+//!
+//! The plane's tour search ([`super::tour`]) works on 2D geometry; here
+//! every city member is a set of convex cells ([`crate::shape::cells`]) of
+//! any dimension, each with a deep *anchor* point. The order is the
+//! nearest-neighbour path through the anchors improved by 2-opt and
+//! or-opt ([`super::order::best_order`]); a union city uses the cell its
+//! neighbours reach most cheaply; each waypoint is the point of the cell
+//! nearest the segment between its neighbours, pulled toward the anchor.
+//! The guess flies the polyline rest to rest (accelerate, coast, brake
+//! for a double integrator) and dwells at each waypoint. Forbidden sets
+//! are not avoided by the guess (the NLP's rows push the route out of
+//! them); the exact verification judges the result.
+
+use std::sync::Arc;
+
+use super::guess::{
+    self, dense_jac, dwell_of, endpoint_fixes, max_norm, mid_of, probe_point, unit, Profile, Seed,
+};
+use crate::model::EvalError;
+use crate::shape::{cells, Cell, Shape};
+use crate::tgraph::{Hints, LabelMap, Problem, SetRole};
+use crate::GuessFn;
+
+/// What the guess needs to know about the vehicle in `d` dimensions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpaceHints {
+    /// The states equal to the label's coordinates.
+    pub position: Vec<usize>,
+    /// States that are the position's rates (double integrator).
+    pub velocity: Option<Vec<usize>>,
+    /// Controls that are the position's rates (single integrator).
+    pub rate: Option<Vec<usize>>,
+    /// Controls that are the velocity's rates.
+    pub accel: Option<Vec<usize>>,
+    pub max_speed: Option<f64>,
+    pub max_accel: Option<f64>,
+    pub start: Option<Vec<f64>>,
+    pub end: Option<Vec<f64>>,
+}
+
+/// The label dimension of the problem's city members when it is not the
+/// plane's (every city member with a shape of the same dimension `d ≠ 2`).
+pub fn dimension(problem: &Problem) -> Option<usize> {
+    let mut dim = None;
+    for fam in problem.sets.iter().filter(|f| f.role == SetRole::City) {
+        for m in &fam.members {
+            // Without a shape (an implicit set): the coordinates it is on.
+            let d = match &m.shape {
+                Some(s) => s.dim()?,
+                None if !fam.coords.is_empty() => fam.coords.len(),
+                None => return None,
+            };
+            if dim.is_some_and(|x| x != d) {
+                return None;
+            }
+            dim = Some(d);
+        }
+    }
+    dim.filter(|&d| d != 2)
+}
+
+/// The position columns of the label coordinates `0..d` (an explicit label
+/// whose coordinates are states), and their rates.
+pub fn infer(problem: &Problem, d: usize) -> Result<Option<SpaceHints>, EvalError> {
+    let nx = problem.nx();
+    let nu = problem.nu();
+    let v = probe_point(problem);
+    let LabelMap::Explicit(label) = &problem.label else {
+        return Ok(None);
+    };
+    let coords: Vec<usize> = problem
+        .sets
+        .first()
+        .map(|f| f.coords.clone())
+        .filter(|c| c.len() == d)
+        .unwrap_or_else(|| (0..d).collect());
+    let j = dense_jac(label, &v)?;
+    let position: Option<Vec<usize>> = coords
+        .iter()
+        .map(|&c| j.get(c).and_then(|r| unit(r)).filter(|&s| s < nx))
+        .collect();
+    let Some(position) = position else {
+        return Ok(None);
+    };
+    let jd = dense_jac(&problem.dynamics, &v)?;
+    let rates = |cols: &[usize]| -> Option<Vec<usize>> {
+        cols.iter()
+            .map(|&c| jd.get(c).and_then(|r| unit(r)))
+            .collect()
+    };
+    let (mut velocity, mut rate, mut accel) = (None, None, None);
+    if let Some(r) = rates(&position) {
+        if r.iter().all(|&c| c < nx) {
+            if let Some(a) = rates(&r).filter(|a| a.iter().all(|&c| c >= nx && c < nx + nu)) {
+                accel = Some(a.iter().map(|c| c - nx).collect::<Vec<_>>());
+            }
+            velocity = Some(r);
+        } else if r.iter().all(|&c| c >= nx && c < nx + nu) {
+            rate = Some(r.iter().map(|c| c - nx).collect::<Vec<_>>());
+        }
+    }
+    let speed_cols: Option<Vec<usize>> = match (&velocity, &rate) {
+        (Some(v), _) => Some(v.clone()),
+        (None, Some(w)) => Some(w.iter().map(|c| nx + c).collect()),
+        _ => None,
+    };
+    let max_speed = match &speed_cols {
+        Some(c) => max_norm(problem, c, &v)?,
+        None => None,
+    };
+    let max_accel = match &accel {
+        Some(a) => max_norm(problem, &a.iter().map(|c| nx + c).collect::<Vec<_>>(), &v)?,
+        None => None,
+    };
+    let (start, end, _, _) = endpoint_fixes(problem, &position)?;
+    let all = |x: Vec<Option<f64>>| x.into_iter().collect::<Option<Vec<f64>>>();
+    Ok(Some(SpaceHints {
+        position,
+        velocity,
+        rate,
+        accel,
+        max_speed,
+        max_accel,
+        start: all(start),
+        end: all(end),
+    }))
+}
+
+/// Depth of `p` in a cell: the least of `-phi` over its primitives and
+/// `phi` over the ellipsoids it lies outside (> 0 strictly inside).
+fn depth(cell: &Cell, p: &[f64]) -> f64 {
+    let a = cell.inside.iter().map(|s| -s.phi(p));
+    let b = cell.outside.iter().map(|s| s.phi(p));
+    a.chain(b).fold(f64::INFINITY, f64::min)
+}
+
+/// The `k`-th point of the Halton sequence in the box `lo..hi`.
+fn halton(k: usize, lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    const PRIMES: [usize; 8] = [2, 3, 5, 7, 11, 13, 17, 19];
+    lo.iter()
+        .zip(hi)
+        .enumerate()
+        .map(|(j, (l, h))| {
+            let base = PRIMES[j % PRIMES.len()];
+            let (mut f, mut r, mut i) = (1.0, 0.0, k + 1);
+            while i > 0 {
+                f /= base as f64;
+                r += f * (i % base) as f64;
+                i /= base;
+            }
+            l + r * (h - l)
+        })
+        .collect()
+}
+
+/// A deep point of a cell: the best of the primitives' centres and 400
+/// Halton points of its bounding box, by [`depth`]; `None` if none is
+/// inside.
+pub fn anchor(cell: &Cell) -> Option<Vec<f64>> {
+    let d = cell.inside.first().or(cell.outside.first())?.dim()?;
+    let (mut lo, mut hi) = (vec![f64::NEG_INFINITY; d], vec![f64::INFINITY; d]);
+    let mut cands = Vec::new();
+    for s in &cell.inside {
+        if let Some((l, h)) = s.bounds() {
+            for k in 0..d {
+                lo[k] = lo[k].max(l[k]);
+                hi[k] = hi[k].min(h[k]);
+            }
+            cands.push(
+                l.iter()
+                    .zip(&h)
+                    .map(|(a, b)| 0.5 * (a + b))
+                    .collect::<Vec<f64>>(),
+            );
+        }
+    }
+    if lo.iter().chain(&hi).any(|x| !x.is_finite()) || lo.iter().zip(&hi).any(|(l, h)| l > h) {
+        return None;
+    }
+    cands.extend((0..400).map(|k| halton(k, &lo, &hi)));
+    let best = cands
+        .into_iter()
+        .map(|p| (depth(cell, &p), p))
+        .max_by(|a, b| a.0.total_cmp(&b.0))?;
+    (best.0 > 0.0).then_some(best.1)
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The point of segment `a`–`b` nearest `p`.
+fn nearest_on(a: &[f64], b: &[f64], p: &[f64]) -> Vec<f64> {
+    let ab: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
+    let l2: f64 = ab.iter().map(|x| x * x).sum();
+    let t = if l2 <= 1e-300 {
+        0.0
+    } else {
+        (p.iter()
+            .zip(a)
+            .zip(&ab)
+            .map(|((p, a), d)| (p - a) * d)
+            .sum::<f64>()
+            / l2)
+            .clamp(0.0, 1.0)
+    };
+    a.iter().zip(&ab).map(|(x, d)| x + t * d).collect()
+}
+
+/// From the anchor toward `q`: the farthest point still in the cell, then
+/// pulled back `inset` of the way to the anchor.
+fn toward(cell: &Cell, anchor: &[f64], q: &[f64], inset: f64) -> Vec<f64> {
+    let at = |s: f64| -> Vec<f64> { anchor.iter().zip(q).map(|(a, b)| a + s * (b - a)).collect() };
+    let s = if depth(cell, &at(1.0)) > 0.0 {
+        1.0
+    } else {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..40 {
+            let m = 0.5 * (lo + hi);
+            if depth(cell, &at(m)) > 0.0 {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        lo
+    };
+    at(s * (1.0 - inset))
+}
+
+/// A city member seen by the search: its cells and their anchors.
+struct Site {
+    member: (usize, usize),
+    cells: Vec<Cell>,
+    anchors: Vec<Vec<f64>>,
+}
+
+/// Builds an order and a guess in `d ≠ 2` dimensions, along `order` when
+/// given (members not among the problem's cities are skipped).
+pub fn seed(
+    problem: &Problem,
+    hints: &Hints,
+    sh: &SpaceHints,
+    speed_fraction: f64,
+    order: Option<&[(usize, usize)]>,
+) -> Option<Seed> {
+    let d = sh.position.len();
+    let mut sites = Vec::new();
+    for (fi, fam) in problem.sets.iter().enumerate() {
+        if fam.role != SetRole::City {
+            continue;
+        }
+        for (mi, m) in fam.members.iter().enumerate() {
+            let stand_in;
+            let shape: &Shape = match m.shape.as_ref() {
+                Some(s) => s,
+                None => {
+                    // An implicit city: a stand-in for the search only.
+                    let from = sh.start.clone().unwrap_or_else(|| vec![0.0; d]);
+                    match super::implicit::stand_in(problem, fi, mi, &sh.position, &from) {
+                        Some(s) => {
+                            stand_in = s;
+                            &stand_in
+                        }
+                        None => continue,
+                    }
+                }
+            };
+            let cs: Vec<Cell> = cells(shape)?;
+            let (cs, anchors): (Vec<Cell>, Vec<Vec<f64>>) = cs
+                .into_iter()
+                .filter_map(|c| anchor(&c).map(|a| (c, a)))
+                .unzip();
+            if !cs.is_empty() {
+                sites.push(Site {
+                    member: (fi, mi),
+                    cells: cs,
+                    anchors,
+                });
+            }
+        }
+    }
+    let n = sites.len();
+    let start = sh
+        .start
+        .clone()
+        .or_else(|| sites.first().map(|s| s.anchors[0].clone()))?;
+    let end = sh.end.clone().unwrap_or_else(|| start.clone());
+    if start.len() != d || end.len() != d {
+        return None;
+    }
+    // The visiting sequence (indices into `sites`).
+    let seq: Vec<usize> = match order {
+        Some(o) => o
+            .iter()
+            .filter_map(|c| sites.iter().position(|s| s.member == *c))
+            .collect(),
+        None => {
+            // Nodes: 0 = start, 1..=n the sites' first anchors, n + 1 = end.
+            let mut pts = vec![start.clone()];
+            pts.extend(sites.iter().map(|s| s.anchors[0].clone()));
+            pts.push(end.clone());
+            let cost: Vec<Vec<f64>> = pts
+                .iter()
+                .map(|a| pts.iter().map(|b| dist(a, b)).collect())
+                .collect();
+            let ids: Vec<usize> = (1..=n).collect();
+            super::order::best_order(&cost, 0, &ids, n + 1)
+                .into_iter()
+                .map(|c| c - 1)
+                .collect()
+        }
+    };
+    let k = seq.len();
+    // Cells and waypoints: Gauss–Seidel sweeps over the visits.
+    let mut cell = vec![0usize; k];
+    let mut way: Vec<Vec<f64>> = seq.iter().map(|&s| sites[s].anchors[0].clone()).collect();
+    for _ in 0..4 {
+        for j in 0..k {
+            let site = &sites[seq[j]];
+            let prev = if j == 0 {
+                start.clone()
+            } else {
+                way[j - 1].clone()
+            };
+            let next = way.get(j + 1).cloned().unwrap_or_else(|| end.clone());
+            let cost = |c: usize| {
+                let a = &site.anchors[c];
+                let w = toward(&site.cells[c], a, &nearest_on(&prev, &next, a), 0.0);
+                dist(&prev, &w) + dist(&w, &next)
+            };
+            cell[j] = (0..site.cells.len())
+                .min_by(|&a, &b| cost(a).total_cmp(&cost(b)))
+                .unwrap_or(0);
+            let a = &site.anchors[cell[j]];
+            let dwell = dwell_of(problem, hints, site.member) > 0.0;
+            let inset = if dwell {
+                guess::INSET
+            } else {
+                guess::INSET * guess::POINT_INSET
+            };
+            way[j] = toward(&site.cells[cell[j]], a, &nearest_on(&prev, &next, a), inset);
+        }
+    }
+    // The timeline: rest-to-rest legs between stops, a dwell at each
+    // waypoint.
+    let vmax = sh.max_speed.unwrap_or(1.0);
+    let speed = vmax * speed_fraction;
+    let profile = match (sh.accel.as_ref(), sh.max_accel) {
+        (Some(_), Some(am)) if am > 0.0 => Some(Profile {
+            vm: speed,
+            am: am * speed_fraction,
+        }),
+        _ => None,
+    };
+    let mut stops_pts = vec![start.clone()];
+    stops_pts.extend(way.iter().cloned());
+    stops_pts.push(end.clone());
+    // Per leg: (t_start, duration, from, to).
+    let mut legs: Vec<(f64, f64, Vec<f64>, Vec<f64>)> = Vec::with_capacity(k + 1);
+    let mut stops = Vec::with_capacity(k);
+    let mut t = 0.0;
+    let mut length = 0.0;
+    for l in 0..=k {
+        let (a, b) = (&stops_pts[l], &stops_pts[l + 1]);
+        let len = dist(a, b);
+        length += len;
+        let dur = match profile {
+            Some(p) => p.duration(len),
+            None => len / speed.max(1e-9),
+        };
+        legs.push((t, dur, a.clone(), b.clone()));
+        t += dur;
+        if l < k {
+            let arrive = t;
+            t += dwell_of(problem, hints, sites[seq[l]].member);
+            stops.push((arrive, t));
+        }
+    }
+    let tf = t.max(1e-3);
+    let t0 = problem.t0.0.max(problem.t0.0.min(problem.t0.1));
+    let mid: Vec<f64> = problem.states.iter().map(|s| mid_of(s.lo, s.hi)).collect();
+    let umid: Vec<f64> = problem
+        .controls
+        .iter()
+        .map(|s| mid_of(s.lo, s.hi))
+        .collect();
+    let (pos, vel, rate, acc) = (
+        sh.position.clone(),
+        sh.velocity.clone(),
+        sh.rate.clone(),
+        sh.accel.clone(),
+    );
+    let legs = Arc::new(legs);
+    let guess: GuessFn = Arc::new(move |_phase, time: f64| {
+        let tau = time - t0;
+        let mut x = mid.clone();
+        let mut u = umid.clone();
+        // The leg flown at `tau`, or the dwell after it.
+        let li = legs.partition_point(|l| l.0 <= tau).saturating_sub(1);
+        let (ts, dur, a, b) = &legs[li.min(legs.len() - 1)];
+        let len = dist(a, b);
+        let dir: Vec<f64> = if len > 1e-12 {
+            a.iter().zip(b).map(|(x, y)| (y - x) / len).collect()
+        } else {
+            vec![0.0; a.len()]
+        };
+        let s = (tau - ts).clamp(0.0, *dur);
+        let (along, sp, ac) = match profile {
+            Some(p) => p.at(len, *dur, s),
+            None => {
+                let v = if *dur > 0.0 { len / dur } else { 0.0 };
+                (v * s, if tau - ts <= *dur { v } else { 0.0 }, 0.0)
+            }
+        };
+        // Past the leg's end: dwelling at rest.
+        let moving = tau - ts < *dur;
+        for k in 0..pos.len() {
+            x[pos[k]] = a[k] + along.min(len) * dir[k];
+            let w = if moving { sp * dir[k] } else { 0.0 };
+            if let Some(v) = &vel {
+                x[v[k]] = w;
+            }
+            if let Some(r) = &rate {
+                u[r[k]] = w;
+            }
+            if let Some(c) = &acc {
+                u[c[k]] = if moving { ac * dir[k] } else { 0.0 };
+            }
+        }
+        (x, u)
+    });
+    Some(Seed {
+        order: seq.iter().map(|&s| sites[s].member).collect(),
+        length,
+        tour_length: length,
+        tf,
+        stops,
+        guess,
+        waypoints: way
+            .iter()
+            .map(|w| [w[0], w.get(1).copied().unwrap_or(0.0)])
+            .collect(),
+        cells: cell,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ball(c: [f64; 3], r: f64) -> Shape {
+        Shape::Ellipse {
+            center: c.to_vec(),
+            axes: vec![r; 3],
+            angle: 0.0,
+        }
+    }
+
+    #[test]
+    fn anchors_are_deep_and_waypoints_stay_inside() {
+        // A spherical shell: the anchor is between the spheres.
+        let shell = cells(&Shape::Minus(
+            Box::new(ball([0.0; 3], 2.0)),
+            Box::new(ball([0.0; 3], 1.0)),
+        ))
+        .unwrap();
+        let a = anchor(&shell[0]).unwrap();
+        let r = dist(&a, &[0.0; 3]);
+        assert!(r > 1.0 && r < 2.0, "anchor at radius {r}");
+        assert!(depth(&shell[0], &a) > 0.05);
+        // From the anchor toward a far point: stops at the outer sphere.
+        let w = toward(&shell[0], &a, &[10.0, 0.0, 0.0], 0.0);
+        assert!(shell[0].contains(&w));
+        assert!(dist(&w, &[0.0; 3]) > 1.9, "{w:?}");
+        // A box and ball intersection.
+        let lens = cells(&Shape::Intersect(
+            Box::new(ball([0.0; 3], 1.0)),
+            Box::new(Shape::Box {
+                lo: vec![0.5, -1.0, -1.0],
+                hi: vec![2.0, 1.0, 1.0],
+            }),
+        ))
+        .unwrap();
+        let a = anchor(&lens[0]).unwrap();
+        assert!(a[0] > 0.5 && dist(&a, &[0.0; 3]) < 1.0, "{a:?}");
+        // Disjoint parts: no anchor.
+        let none = Cell {
+            inside: vec![ball([0.0; 3], 1.0), ball([5.0, 0.0, 0.0], 1.0)],
+            outside: Vec::new(),
+        };
+        assert!(anchor(&none).is_none());
+    }
+}
