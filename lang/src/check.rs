@@ -148,7 +148,9 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
             }
         }
         out.extend(poly_diags);
-        if unknown && s.role == Role::City {
+        // (A lone city has nothing to be disjoint from.)
+        let lone = s.index.is_none() && m.sets.iter().filter(|x| x.role == Role::City).count() == 1;
+        if unknown && s.role == Role::City && !lone {
             out.push(
                 Diagnostic::warning(
                     "W0150",

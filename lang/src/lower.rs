@@ -29,6 +29,9 @@
 //! | E0118 | a construct that is not supported (yet) in this position |
 //! | E0119 | a construct in the wrong place: a missing `time`/objective, a state without `(t0)`/`(tf)` in an endpoint expression, a relation where a set is needed |
 //! | E0120 | a file cannot be read ([`crate::driver`]) |
+//! | E0121–E0123 | polygons: not convex, degenerate, clockwise data ([`crate::check`]) |
+//! | E0124 | a functional of a forbidden set |
+//! | E0125 | an unbounded city (a half-space not intersected with a bounded set) |
 //! | W0150 | disjointness of cities cannot be proven (shape kind, moving sets) |
 //! | W0151 | cities touch (meet on their boundaries only) |
 //! | W0152 | the data file has an item the model does not declare |
@@ -1886,6 +1889,20 @@ impl<'a> Lowerer<'a> {
                 .any(|e| crate::sub::var_deps(&self.g, &[*e]).contains(&tslot)),
             None => false,
         };
+        if let (Some(sh), Role::City) = (&shape, self.sets[id].role) {
+            if !bounded(sh) {
+                self.emit(
+                    err(
+                        "E0125",
+                        format!("the city `{}` is unbounded", sd.name.name),
+                        sd.set.span,
+                        "a half-space is not bounded",
+                    )
+                    .with_note("a visit needs a bounded city: the order search and the guess go to a point inside it")
+                    .with_help("intersect the half-space with a bounded set, e.g. `halfspace(a, b) intersect box(lo, hi)`"),
+                );
+            }
+        }
         let s = &mut self.sets[id];
         s.index = index;
         s.coords = coords;
@@ -4403,5 +4420,17 @@ pub fn shape_exprs(s: &SetShape) -> Vec<ExprId> {
             v
         }
         SetShape::Ref { .. } | SetShape::PolygonTable { .. } => Vec::new(),
+    }
+}
+
+/// Whether a shape is bounded (implicit sets and references are taken to
+/// be: their own checks judge them).
+fn bounded(s: &SetShape) -> bool {
+    match s {
+        SetShape::HalfSpace { .. } => false,
+        SetShape::Union(a, b) => bounded(a) && bounded(b),
+        SetShape::Intersect(a, b) => bounded(a) || bounded(b),
+        SetShape::Minus(a, _) => bounded(a),
+        _ => true,
     }
 }

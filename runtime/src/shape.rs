@@ -1,5 +1,5 @@
 //! Exact shapes of set members in the label space, of any dimension, and
-//! their decomposition into convex *cells* (docs/SOLVING.md §2, "Set
+//! their decomposition into convex *cells* (docs/SOLVING.md, "Set
 //! algebra").
 //!
 //! A member's [`Shape`] is what the model wrote: a disk / ball / ellipse /

@@ -1,6 +1,7 @@
 //! A stand-in shape for a city given only by its set function (an
 //! implicit set `{ g(l) <= 0 }`), for the order search and the guess: the
-//! family's `phi` stays what the dwell rows and the verification use.
+//! family's `phi` stays what the dwell rows and the verification use
+//! (docs/SOLVING.md, "Implicit sets").
 //!
 //! From a start point, `phi` is minimised over the position by gradient
 //! descent with backtracking; from the interior point found, rays in a

@@ -1,6 +1,6 @@
-//! Orders and guesses for label spaces other than the plane (docs/SOLVING.md
-//! §2, "Other dimensions"): a drone visiting balls and boxes in 3D, a
-//! point on a line visiting intervals.
+//! Orders and guesses for label spaces other than the plane (docs/SOLVING.md,
+//! "Other dimensions"): a drone visiting balls and boxes in 3D, a point on
+//! a line visiting intervals.
 //!
 //! The plane's tour search ([`super::tour`]) works on 2D geometry; here
 //! every city member is a set of convex cells ([`crate::shape::cells`]) of
@@ -160,6 +160,12 @@ fn halton(k: usize, lo: &[f64], hi: &[f64]) -> Vec<f64> {
 /// Halton points of its bounding box, by [`depth`]; `None` if none is
 /// inside.
 pub fn anchor(cell: &Cell) -> Option<Vec<f64>> {
+    samples(cell).map(|mut s| s.swap_remove(0))
+}
+
+/// The deepest point of a cell (its [`anchor`]) followed by up to 48
+/// other inside points spread over it (Halton order), or `None`.
+fn samples(cell: &Cell) -> Option<Vec<Vec<f64>>> {
     let d = cell.inside.first().or(cell.outside.first())?.dim()?;
     let (mut lo, mut hi) = (vec![f64::NEG_INFINITY; d], vec![f64::INFINITY; d]);
     let mut cands = Vec::new();
@@ -181,11 +187,25 @@ pub fn anchor(cell: &Cell) -> Option<Vec<f64>> {
         return None;
     }
     cands.extend((0..400).map(|k| halton(k, &lo, &hi)));
-    let best = cands
-        .into_iter()
-        .map(|p| (depth(cell, &p), p))
-        .max_by(|a, b| a.0.total_cmp(&b.0))?;
-    (best.0 > 0.0).then_some(best.1)
+    let scored: Vec<(f64, Vec<f64>)> = cands.into_iter().map(|p| (depth(cell, &p), p)).collect();
+    let best = scored
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))?
+        .0;
+    if scored[best].0 <= 0.0 {
+        return None;
+    }
+    let mut out = vec![scored[best].1.clone()];
+    out.extend(
+        scored
+            .iter()
+            .enumerate()
+            .filter(|&(k, (d, _))| k != best && *d > 0.0)
+            .map(|(_, (_, p))| p.clone())
+            .take(48),
+    );
+    Some(out)
 }
 
 fn dist(a: &[f64], b: &[f64]) -> f64 {
@@ -235,11 +255,41 @@ fn toward(cell: &Cell, anchor: &[f64], q: &[f64], inset: f64) -> Vec<f64> {
     at(s * (1.0 - inset))
 }
 
-/// A city member seen by the search: its cells and their anchors.
+/// A city member seen by the search: its cells, their anchors and inside
+/// samples (the anchor first).
 struct Site {
     member: (usize, usize),
     cells: Vec<Cell>,
     anchors: Vec<Vec<f64>>,
+    samples: Vec<Vec<Vec<f64>>>,
+}
+
+impl Site {
+    /// The best waypoint in cell `c` between `prev` and `next`: from each
+    /// inside sample, the farthest point of the cell toward the segment;
+    /// then pulled `inset` of the way back to that sample. Samples spread
+    /// over the cell keep a symmetric start (a route along an axis of a
+    /// shell) from pinning the waypoint to a saddle.
+    fn waypoint(&self, c: usize, prev: &[f64], next: &[f64], inset: f64) -> (f64, Vec<f64>) {
+        let mut best: Option<(f64, Vec<f64>, Vec<f64>)> = None;
+        for s in &self.samples[c] {
+            let w = toward(&self.cells[c], s, &nearest_on(prev, next, s), 0.0);
+            let cost = dist(prev, &w) + dist(&w, next);
+            if best.as_ref().is_none_or(|b| cost < b.0 - 1e-12) {
+                best = Some((cost, w, s.clone()));
+            }
+        }
+        match best {
+            Some((cost, w, s)) => (
+                cost,
+                s.iter()
+                    .zip(&w)
+                    .map(|(a, b)| a + (1.0 - inset) * (b - a))
+                    .collect(),
+            ),
+            None => (f64::INFINITY, self.anchors[c].clone()),
+        }
+    }
 }
 
 /// Builds an order and a guess in `d ≠ 2` dimensions, along `order` when
@@ -273,16 +323,20 @@ pub fn seed(
                     }
                 }
             };
-            let cs: Vec<Cell> = cells(shape)?;
-            let (cs, anchors): (Vec<Cell>, Vec<Vec<f64>>) = cs
-                .into_iter()
-                .filter_map(|c| anchor(&c).map(|a| (c, a)))
-                .unzip();
+            let (mut cs, mut anchors, mut spread) = (Vec::new(), Vec::new(), Vec::new());
+            for c in cells(shape)? {
+                if let Some(smp) = samples(&c) {
+                    anchors.push(smp[0].clone());
+                    spread.push(smp);
+                    cs.push(c);
+                }
+            }
             if !cs.is_empty() {
                 sites.push(Site {
                     member: (fi, mi),
                     cells: cs,
                     anchors,
+                    samples: spread,
                 });
             }
         }
@@ -331,22 +385,19 @@ pub fn seed(
                 way[j - 1].clone()
             };
             let next = way.get(j + 1).cloned().unwrap_or_else(|| end.clone());
-            let cost = |c: usize| {
-                let a = &site.anchors[c];
-                let w = toward(&site.cells[c], a, &nearest_on(&prev, &next, a), 0.0);
-                dist(&prev, &w) + dist(&w, &next)
-            };
-            cell[j] = (0..site.cells.len())
-                .min_by(|&a, &b| cost(a).total_cmp(&cost(b)))
-                .unwrap_or(0);
-            let a = &site.anchors[cell[j]];
             let dwell = dwell_of(problem, hints, site.member) > 0.0;
             let inset = if dwell {
                 guess::INSET
             } else {
                 guess::INSET * guess::POINT_INSET
             };
-            way[j] = toward(&site.cells[cell[j]], a, &nearest_on(&prev, &next, a), inset);
+            let (c, w) = (0..site.cells.len())
+                .map(|c| (c, site.waypoint(c, &prev, &next, inset)))
+                .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+                .map(|(c, (_, w))| (c, w))
+                .unwrap_or((0, site.anchors[0].clone()));
+            cell[j] = c;
+            way[j] = w;
         }
     }
     // The timeline: rest-to-rest legs between stops, a dwell at each
