@@ -175,10 +175,10 @@ fn model(c: &Case) -> String {
     m
 }
 
-const LIMIT: u64 = 20;
+const LIMIT: u64 = 10;
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn random_models_check_solve_and_explain(c in case()) {

@@ -98,13 +98,24 @@ fn endpoints_in_forbidden(p: &Problem, hints: &Hints) -> Option<String> {
             if fam.role != SetRole::Forbidden || fam.coords.len() > 2 {
                 continue;
             }
+            // Shapes are of t = 0: a moving set is judged at the start only.
+            let time_col = p.nv() - 1;
+            let moving = fam.phi.jac_pattern().cols.contains(&time_col);
+            if moving && what == "end" {
+                continue;
+            }
             for (mi, m) in fam.members.iter().enumerate() {
                 // Active at every possible time of the point.
                 let active = m.window.is_none_or(|(a, b)| a <= ta && tb <= b);
                 if !active {
                     continue;
                 }
-                if m.geometry.as_ref().is_some_and(|g| strictly_inside(g, q)) {
+                let inside = match (&m.geometry, &m.shape) {
+                    (Some(g), _) => strictly_inside(g, q),
+                    (None, Some(s)) if s.dim() == Some(2) => s.phi(&q) < -1e-9,
+                    _ => false,
+                };
+                if inside {
                     return Some(format!(
                         "the {what} point ({}, {}) lies inside the forbidden set {}",
                         q[0],
