@@ -68,7 +68,7 @@ fn primitive(d: usize) -> BoxedStrategy<Form> {
     let imp = (point(d), 0.3..2.0f64).prop_map(|(c, r)| Form::Implicit(c, r));
     if d == 2 {
         // a triangle, counter-clockwise
-        let tri = (point(2), 0.5..2.0f64, 0.0..6.28f64).prop_map(|(c, r, a)| {
+        let tri = (point(2), 0.5..2.0f64, 0.0..std::f64::consts::TAU).prop_map(|(c, r, a)| {
             let v = (0..3)
                 .map(|k| {
                     let t = a + k as f64 * std::f64::consts::TAU / 3.0;

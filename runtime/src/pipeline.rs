@@ -121,6 +121,9 @@ pub struct Options {
     pub mesh_tol: f64,
     /// Called after every NLP iteration of every stage (progress lines).
     pub progress: Option<crate::Progress>,
+    /// The visiting order of the sequenced strategy, `(family, member)`
+    /// pairs; `None`: searched.
+    pub order: Option<Vec<(usize, usize)>>,
 }
 
 impl Default for Options {
@@ -138,6 +141,7 @@ impl Default for Options {
             verify: Tolerances::default(),
             mesh_tol: crate::strategy::DEFAULT_MESH_TOL,
             progress: None,
+            order: None,
         }
     }
 }
@@ -400,6 +404,7 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
                 step: opts.step,
                 time_limit: Some(opts.time_limit.unwrap_or(DEFAULT_TIME_LIMIT_SEQUENCED)),
                 verify: opts.verify.clone(),
+                order: opts.order.clone(),
                 ..SequencedOptions::default()
             };
             o.solve.verbose = opts.verbose;

@@ -761,6 +761,29 @@ pub fn seed_with_order(
             }
         }
     };
+    // Time-dependent cities (windows, moving sets): the order whose
+    // schedule ends first, when it beats the plane order's.
+    let tr = match (order, op_budget, super::timed::Schedule::of(problem, hints)) {
+        (None, None, Some(sch)) if sch.len() == n => {
+            let spatial: Vec<usize> = tr
+                .order
+                .iter()
+                .filter_map(|&c| sch.index_of(cities[c]))
+                .collect();
+            let best = sch.best(std::slice::from_ref(&spatial));
+            let seq: Vec<usize> = best
+                .iter()
+                .filter_map(|m| cities.iter().position(|c| c == m))
+                .collect();
+            let idx: Vec<usize> = best.iter().filter_map(|&m| sch.index_of(m)).collect();
+            if seq.len() == n && sch.cost(&idx) < sch.cost(&spatial) - 1e-9 {
+                tour::optimize_waypoints(&inst, &seq)
+            } else {
+                tr
+            }
+        }
+        _ => tr,
+    };
     let (inst, tr) = settle_cells(inst, tr, &choices, &mut chosen);
     let mut frac = INSET;
     let (inset, legs, length) = loop {

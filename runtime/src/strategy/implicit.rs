@@ -15,7 +15,7 @@ use crate::tgraph::Problem;
 
 /// The set function of member `m` of family `f` at the label point `p`
 /// (the position columns `pos` set to `p`, every other variable at `base`).
-fn phi_at(
+pub(super) fn phi_at(
     problem: &Problem,
     f: usize,
     m: usize,
@@ -50,45 +50,7 @@ pub fn stand_in(
     let nv = base.len();
     base[nv - 1] = problem.t0.0;
     let phi = |p: &[f64]| phi_at(problem, f, m, pos, &base, p);
-    // Minimise phi by gradient descent (central differences) with
-    // backtracking, until inside with some depth or stalled.
-    let mut p = from.to_vec();
-    let mut fp = phi(&p)?;
-    let mut step = 1.0;
-    for _ in 0..500 {
-        if fp < -0.5 {
-            break;
-        }
-        let h = 1e-6 * (1.0 + p.iter().fold(0.0f64, |a, x| a.max(x.abs())));
-        let mut g = vec![0.0; d];
-        for k in 0..d {
-            let (mut a, mut b) = (p.clone(), p.clone());
-            a[k] += h;
-            b[k] -= h;
-            g[k] = (phi(&a)? - phi(&b)?) / (2.0 * h);
-        }
-        let gn = g.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if gn <= 1e-14 {
-            break;
-        }
-        let mut moved = false;
-        for _ in 0..60 {
-            let q: Vec<f64> = p.iter().zip(&g).map(|(x, gk)| x - step * gk / gn).collect();
-            if let Some(fq) = phi(&q) {
-                if fq < fp {
-                    p = q;
-                    fp = fq;
-                    step *= 2.0;
-                    moved = true;
-                    break;
-                }
-            }
-            step *= 0.5;
-        }
-        if !moved {
-            break;
-        }
-    }
+    let (p, fp) = descend(&phi, from, -0.5, 500)?;
     if fp >= 0.0 {
         return None;
     }
@@ -167,6 +129,59 @@ pub fn stand_in(
             })
         }
     }
+}
+
+/// Minimises `phi` from `from` by gradient descent (central differences)
+/// with backtracking, until `phi < stop`, no step decreases it, or after
+/// `iters` steps; the point reached and its value.
+pub(super) fn descend(
+    phi: &dyn Fn(&[f64]) -> Option<f64>,
+    from: &[f64],
+    stop: f64,
+    iters: usize,
+) -> Option<(Vec<f64>, f64)> {
+    let d = from.len();
+    let mut p = from.to_vec();
+    let mut fp = phi(&p)?;
+    let mut step = 1.0;
+    for _ in 0..iters {
+        if fp < stop {
+            break;
+        }
+        let h = 1e-6 * (1.0 + p.iter().fold(0.0f64, |a, x| a.max(x.abs())));
+        let mut g = vec![0.0; d];
+        for k in 0..d {
+            let (mut a, mut b) = (p.clone(), p.clone());
+            a[k] += h;
+            b[k] -= h;
+            g[k] = (phi(&a)? - phi(&b)?) / (2.0 * h);
+        }
+        let gn = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if gn <= 1e-14 {
+            break;
+        }
+        let mut moved = false;
+        for _ in 0..60 {
+            let q: Vec<f64> = p.iter().zip(&g).map(|(x, gk)| x - step * gk / gn).collect();
+            if let Some(fq) = phi(&q) {
+                if fq < fp {
+                    p = q;
+                    fp = fq;
+                    step *= 2.0;
+                    moved = true;
+                    break;
+                }
+            }
+            step *= 0.5;
+            if step < 1e-12 {
+                break;
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    Some((p, fp))
 }
 
 /// Convex hull, counter-clockwise (monotone chain).

@@ -19,6 +19,7 @@ pub mod refine;
 mod rows;
 pub mod sequenced;
 pub mod space;
+pub mod timed;
 pub mod tour;
 
 use std::time::Duration;
