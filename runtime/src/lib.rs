@@ -77,6 +77,7 @@ mod pdas;
 mod qp;
 #[cfg(test)]
 mod selftest;
+mod solver;
 mod sparse;
 mod sqp;
 mod transcribe;
