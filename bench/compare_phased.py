@@ -317,7 +317,9 @@ def solve_phased(d, order, vg=None, store=None, step=0.1, obs_margin=0.003, city
     problem is solved again from the solution; a dwell found short by the
     independent check (the quadratic between two nodes on the city's
     boundary can bulge out) gets its lower bound raised by the deficit and is
-    solved again the same way (up to 5 rounds in all)."""
+    solved again the same way; a zone cut between two nodes (sub-samples
+    inside an interval) gets extra constraints at 1/4, 1/2, 3/4 of every
+    interval of that phase (up to 5 rounds in all)."""
     import casadi as ca
 
     t_all = time.perf_counter()
@@ -343,7 +345,7 @@ def solve_phased(d, order, vg=None, store=None, step=0.1, obs_margin=0.003, city
         else:
             poly = g[0][0:2].T
         phases.append({"kind": "travel", "key": key, "city": None, "n": g[1].shape[1], "guess": g,
-                       "zones": near_zones(poly, obstacles, reach)})
+                       "zones": near_zones(poly, obstacles, reach), "mid": set()})
         if j < K:
             c = order[j]
             g = store.get((c,)) if store else None
@@ -355,7 +357,7 @@ def solve_phased(d, order, vg=None, store=None, step=0.1, obs_margin=0.003, city
                 g = (np.array([[cc[0]] * (n + 1), [cc[1]] * (n + 1), [0.0] * (n + 1), [0.0] * (n + 1)]),
                      np.zeros((2, n)), td)
             phases.append({"kind": "dwell", "key": (c,), "city": c, "n": g[1].shape[1], "guess": g,
-                           "zones": near_zones(g[0][0:2].T, obstacles, reach)})
+                           "zones": near_zones(g[0][0:2].T, obstacles, reach), "mid": set()})
 
     rounds = []
     res = None
@@ -384,9 +386,16 @@ def solve_phased(d, order, vg=None, store=None, step=0.1, obs_margin=0.003, city
             for k in ph["zones"]:
                 oc, oa, oang = obstacles[k]
                 cs, sn = math.cos(oang), math.sin(oang)
-                dx, dy = x[0, :] - oc[0], x[1, :] - oc[1]
-                e1, e2 = cs * dx + sn * dy, -sn * dx + cs * dy
-                opti.subject_to((e1 / (oa[0] + obs_margin)) ** 2 + (e2 / (oa[1] + obs_margin)) ** 2 >= 1)
+                pts_k = [(x[0, :], x[1, :])]
+                if k in ph["mid"]:  # repair: also at 1/4, 1/2, 3/4 of every interval
+                    for fr in (0.25, 0.5, 0.75):
+                        sh = fr * h
+                        pts_k.append((x[0, :-1] + sh * x[2, :-1] + (sh * sh / 2) * u[0, :],
+                                      x[1, :-1] + sh * x[3, :-1] + (sh * sh / 2) * u[1, :]))
+                for (px_, py_) in pts_k:
+                    dx, dy = px_ - oc[0], py_ - oc[1]
+                    e1, e2 = cs * dx + sn * dy, -sn * dx + cs * dy
+                    opti.subject_to((e1 / (oa[0] + obs_margin)) ** 2 + (e2 / (oa[1] + obs_margin)) ** 2 >= 1)
             if ph["kind"] == "dwell":
                 c = ph["city"]
                 cc, ax, ang, tau = d["center"][c - 1], d["axes"][c - 1], d["angle"][c - 1], float(d["tau"][c - 1])
@@ -431,15 +440,24 @@ def solve_phased(d, order, vg=None, store=None, step=0.1, obs_margin=0.003, city
         rounds.append({"status": stats.get("return_status", "?"), "iterations": int(stats.get("iter_count", -1)),
                        "build_s": build_s, "solve_s": solve_s, "nvar": int(opti.nx), "ncon": int(opti.ng)})
         res = {"ok": ok, "phases": sol_ph}
-        # zones missed by the selection: add them where a node violates them
+        # zones missed by the selection (or cut between nodes): add them, at
+        # the nodes and inside the intervals, where a sub-sample violates them
         added = 0
+        fr = (np.arange(10) + 0.5) / 10
         for p, ph in enumerate(phases):
-            xy = sol_ph[p][0][0:2].T
+            xv, uv, Tv = sol_ph[p]
+            S = (Tv / ph["n"]) * fr[None, :]
+            sx = xv[0, :-1, None] + S * xv[2, :-1, None] + S * S / 2 * uv[0, :, None]
+            sy = xv[1, :-1, None] + S * xv[3, :-1, None] + S * S / 2 * uv[1, :, None]
+            xy = np.concatenate([xv[0:2].T, np.stack([sx.ravel(), sy.ravel()], axis=1)])
             for k, (oc, oa, oang) in enumerate(obstacles):
-                if k in ph["zones"]:
+                if k in ph["mid"]:
                     continue
                 if ell_values(xy, oc, oa, oang).min() < 1.0:
-                    ph["zones"].append(k)
+                    if k in ph["zones"]:
+                        ph["mid"].add(k)
+                    else:
+                        ph["zones"].append(k)
                     added += 1
             ph["guess"] = sol_ph[p]
         check = check_phases(d, [(ph["n"], *sp) for ph, sp in zip(phases, sol_ph)], linf=linf)
@@ -472,6 +490,7 @@ def solve_phased(d, order, vg=None, store=None, step=0.1, obs_margin=0.003, city
         "check": check,
         "order": list(order),
         "repaired_dwells": sorted(extra),
+        "repaired_zone_phases": sum(len(ph["mid"]) for ph in phases),
         "phase_info": [(ph["kind"], ph["key"], ph["n"]) for ph in phases],
         "phases": res["phases"],
     }
@@ -857,7 +876,7 @@ def family_table(rows, a, argv, started):
                 if tg else "-")
         rtf = f"{b['tf']:.4f}" if ref["ok"] else f"FAILED ({b['status']}, tf {b['tf']:.3f})"
         ratio_tf = (f"{ttf / b['tf']:.4f}" if ttf is not None and ref["ok"] and tg.get("rc") != "timeout" else "-")
-        ratio_w = f"{tg['wall'] / ref['wall']:.3f}" if tg and ref["wall"] > 0 else "-"
+        ratio_w = f"{tg['wall'] / ref['wall']:.3f}" if tg and ref["ok"] and ref["wall"] > 0 else "-"
         cross = r.get("cross")
         cross_s = (f"{cross['tf']:.4f}" + ("" if cross["ok"] and cross["check"]["holds"] else " (fails)")) if cross else "-"
         lines.append(
@@ -960,7 +979,9 @@ def main():
                         r = json.loads(line)
                         meta.append(r.pop("_meta"))
                         rows.append(r)
-        cmds = sorted({m["argv"] for m in meta})
+        idx = sorted(range(len(rows)), key=lambda i: (rows[i]["K"], rows[i]["M"], i))  # stable: by N, zones
+        rows, meta = [rows[i] for i in idx], [meta[i] for i in idx]
+        cmds = list(dict.fromkeys(m["argv"] for m in meta))
         table = family_table(rows, a, " ; ".join(cmds), min(m["started"] for m in meta))
         if a.family_out:
             with open(a.family_out, "w") as f:
