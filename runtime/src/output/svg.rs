@@ -33,6 +33,35 @@ pub fn outline(g: &Geometry) -> Vec<(f64, f64)> {
     }
 }
 
+/// Outlines of a plane shape that is a combination (set algebra): the
+/// parts of a `union`, the cells of an `intersect`, and for `A minus B`
+/// the parts of `A` with those of `B` as holes (`true`).
+fn combination_outlines(s: &crate::shape::Shape) -> Vec<(Vec<(f64, f64)>, bool)> {
+    use crate::shape::Shape as S;
+    match s {
+        S::Union(a, b) => {
+            let mut v = combination_outlines(a);
+            v.extend(combination_outlines(b));
+            v
+        }
+        S::Minus(a, b) => {
+            let mut v = combination_outlines(a);
+            v.extend(combination_outlines(b).into_iter().map(|(p, h)| (p, !h)));
+            v
+        }
+        S::Intersect(..) => crate::shape::cells(s)
+            .unwrap_or_default()
+            .iter()
+            .filter_map(|c| c.polygon())
+            .map(|v| (v.iter().map(|p| (p[0], p[1])).collect(), false))
+            .collect(),
+        prim => prim
+            .plane()
+            .map(|g| vec![(outline(&g), false)])
+            .unwrap_or_default(),
+    }
+}
+
 fn geometry_center(g: &Geometry) -> (f64, f64) {
     match g {
         Geometry::Ellipse { center, .. } => (center[0], center[1]),
@@ -200,6 +229,8 @@ fn render(
     struct Shape {
         pts: Vec<(f64, f64)>,
         city: bool,
+        /// Cut out of the member drawn before it (`A minus B`'s `B`).
+        hole: bool,
     }
     let mut shapes = Vec::new();
     let mut missing = Vec::new();
@@ -218,12 +249,44 @@ fn render(
                         shapes.push(Shape {
                             pts,
                             city: fam.role == SetRole::City,
+                            hole: false,
                         });
                     } else {
                         n += 1;
                     }
                 }
-                None => n += 1,
+                None => {
+                    let parts = m
+                        .shape
+                        .as_ref()
+                        .filter(|s| s.dim() == Some(2))
+                        .map(combination_outlines)
+                        .unwrap_or_default();
+                    let good = |p: &Vec<(f64, f64)>| {
+                        p.len() >= 3 && p.iter().all(|q| q.0.is_finite() && q.1.is_finite())
+                    };
+                    if parts.is_empty() || !parts.iter().all(|(p, _)| good(p)) {
+                        n += 1;
+                        continue;
+                    }
+                    // Solid parts first, then the holes over them.
+                    let mut parts = parts;
+                    parts.sort_by_key(|(_, h)| *h);
+                    if let (SetRole::City, Some((p, _))) = (fam.role, parts.first()) {
+                        let k = p.len() as f64;
+                        let c = p
+                            .iter()
+                            .fold((0.0, 0.0), |a, q| (a.0 + q.0 / k, a.1 + q.1 / k));
+                        city_labels.push((c, fam.member_name(mi)));
+                    }
+                    for (pts, hole) in parts {
+                        shapes.push(Shape {
+                            pts,
+                            city: fam.role == SetRole::City,
+                            hole,
+                        });
+                    }
+                }
             }
         }
         if n > 0 {
@@ -315,11 +378,13 @@ fn render(
             .map_err(plot_err)?;
         for s in &shapes {
             let col = if s.city { CITY } else { FORBIDDEN };
+            let style = if s.hole {
+                WHITE.filled()
+            } else {
+                col.mix(if s.city { 0.35 } else { 0.3 }).filled()
+            };
             chart
-                .draw_series(std::iter::once(Polygon::new(
-                    s.pts.clone(),
-                    col.mix(if s.city { 0.35 } else { 0.3 }).filled(),
-                )))
+                .draw_series(std::iter::once(Polygon::new(s.pts.clone(), style)))
                 .map_err(plot_err)?;
         }
         if route.len() >= 2 {
@@ -485,6 +550,40 @@ mod tests {
 
     fn count(hay: &str, needle: &str) -> usize {
         hay.matches(needle).count()
+    }
+
+    #[test]
+    fn combinations_draw_their_parts_and_holes() {
+        use crate::shape::Shape as S;
+        let disk = |c: [f64; 2], r: f64| S::Ellipse {
+            center: c.to_vec(),
+            axes: vec![r, r],
+            angle: 0.0,
+        };
+        let b = || {
+            Box::new(S::Box {
+                lo: vec![0.0, 0.0],
+                hi: vec![2.0, 1.0],
+            })
+        };
+        let ring = S::Minus(
+            Box::new(disk([0.0, 0.0], 2.0)),
+            Box::new(disk([0.0, 0.0], 1.0)),
+        );
+        let holes: Vec<bool> = combination_outlines(&ring)
+            .iter()
+            .map(|(_, h)| *h)
+            .collect();
+        assert_eq!(holes, vec![false, true]);
+        let u = S::Union(Box::new(disk([0.0, 0.0], 1.0)), b());
+        assert_eq!(combination_outlines(&u).len(), 2);
+        // A lens: one convex cell, inside both.
+        let lens = combination_outlines(&S::Intersect(Box::new(disk([0.0, 0.0], 1.0)), b()));
+        assert_eq!(lens.len(), 1);
+        assert!(lens[0]
+            .0
+            .iter()
+            .all(|p| p.0 >= -1e-9 && p.1 >= -1e-9 && p.0.hypot(p.1) <= 1.0 + 1e-9));
     }
 
     #[test]
