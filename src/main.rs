@@ -102,6 +102,11 @@ enum Command {
         /// moves, shortest first) and keep the best verified one.
         #[arg(long, value_name = "SECONDS")]
         improve: Option<f64>,
+        /// Visit the cities in this order (sequenced strategy): city
+        /// members by name, comma-separated, e.g. `C[3],C[1],C[2]`; cities
+        /// left out are not visited as dwell phases.
+        #[arg(long, value_name = "NAMES")]
+        order: Option<String>,
         /// After the sequenced strategy, polish its verified route with the
         /// direct strategy (one phase, smoothed functionals at the last
         /// width), which may split a dwell across passes; kept when it
@@ -181,6 +186,7 @@ fn main() -> ExitCode {
             time_limit,
             mesh_tol,
             improve,
+            order,
             polish,
             log,
             quiet,
@@ -196,6 +202,7 @@ fn main() -> ExitCode {
             time_limit,
             mesh_tol,
             improve,
+            order: order.as_deref(),
             polish,
             log,
             quiet,

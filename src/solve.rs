@@ -121,6 +121,8 @@ pub struct Args<'a> {
     /// Seconds for re-solving neighbouring visiting orders after the first
     /// verified route (sequenced strategy).
     pub improve: Option<f64>,
+    /// A visiting order by member names (`C[3],C[1]`).
+    pub order: Option<&'a str>,
     /// Polish a verified sequenced answer with the direct strategy.
     pub polish: bool,
     /// Print the NLP iteration log.
@@ -202,6 +204,15 @@ pub fn run(a: &Args) -> ExitCode {
         }
     };
     let mut opts = a.options();
+    if let Some(names) = a.order {
+        match order_of(&job.problem, names) {
+            Ok(o) => opts.order = Some(o),
+            Err(e) => {
+                eprint(format!("error: --order: {e}"));
+                return ExitCode::from(2);
+            }
+        }
+    }
     let progress = (!a.quiet && !a.log).then(|| {
         let pb = indicatif::ProgressBar::new_spinner();
         pb.set_message(format!(
@@ -233,4 +244,37 @@ pub fn run(a: &Args) -> ExitCode {
         pb.finish_and_clear();
     }
     ExitCode::from(pipeline::finish(&job, result, Path::new(a.out), a.quiet))
+}
+
+/// City members `(family, member)` named in `names` (`C[3],C[1],A`).
+fn order_of(
+    problem: &tgx_runtime::tgraph::Problem,
+    names: &str,
+) -> Result<Vec<(usize, usize)>, String> {
+    let cities: Vec<(String, (usize, usize))> = problem
+        .sets
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.role == tgx_runtime::tgraph::SetRole::City)
+        .flat_map(|(fi, f)| (0..f.members.len()).map(move |mi| (f.member_name(mi), (fi, mi))))
+        .collect();
+    names
+        .split(',')
+        .map(str::trim)
+        .filter(|n| !n.is_empty())
+        .map(|n| {
+            let want: String = n.chars().filter(|c| !c.is_whitespace()).collect();
+            cities
+                .iter()
+                .find(|(name, _)| *name == want)
+                .map(|(_, m)| *m)
+                .ok_or_else(|| {
+                    let some: Vec<&str> = cities.iter().take(4).map(|(n, _)| n.as_str()).collect();
+                    format!(
+                        "no city member `{n}` (cities are named like {})",
+                        some.join(", ")
+                    )
+                })
+        })
+        .collect()
 }

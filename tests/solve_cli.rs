@@ -223,3 +223,24 @@ fn an_unbounded_objective_is_reported_as_diverging_with_exit_6() {
     assert_ne!(v["status"], "optimal");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_given_order_is_solved_and_a_bad_name_is_a_usage_error() {
+    let out = tmp("order");
+    let (code, _, err) = solve("dwell.tgx", "two.json", &out, &["--order", "C[2], C[1]"]);
+    assert_eq!(code, 0, "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    // The order as member indices.
+    let order: Vec<i64> = s["order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_i64())
+        .collect();
+    assert_eq!(order, [2, 1]);
+    let out = tmp("order-bad");
+    let (code, _, err) = solve("dwell.tgx", "two.json", &out, &["--order", "C[7]"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--order: no city member `C[7]`"), "{err}");
+}
