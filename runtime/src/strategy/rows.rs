@@ -119,16 +119,7 @@ impl PointFn for QuadricRows {
         Ok(())
     }
     fn hess_pattern(&self) -> Pattern {
-        let mut p = Pattern::new(self.nv, self.nv);
-        if self.curved() {
-            for i in 0..self.d() {
-                for j in 0..=i {
-                    let (a, b) = (self.cols[i], self.cols[j]);
-                    p.push(a.max(b), a.min(b));
-                }
-            }
-        }
-        p
+        lower_pattern(self.nv, if self.curved() { &self.cols } else { &[] })
     }
     fn hess(
         &self,
@@ -152,6 +143,19 @@ impl PointFn for QuadricRows {
         }
         Ok(())
     }
+}
+
+/// The dense lower triangle over `cols` (in the order [`QuadricRows::hess`]
+/// fills it).
+fn lower_pattern(nv: usize, cols: &[usize]) -> Pattern {
+    let mut p = Pattern::new(nv, nv);
+    for i in 0..cols.len() {
+        for j in 0..=i {
+            let (a, b) = (cols[i], cols[j]);
+            p.push(a.max(b), a.min(b));
+        }
+    }
+    p
 }
 
 /// The position columns of a family's points when its set function is
@@ -382,16 +386,8 @@ impl PointFn for PrimPhi {
         Ok(())
     }
     fn hess_pattern(&self) -> Pattern {
-        let mut p = Pattern::new(self.nv, self.nv);
-        if matches!(self.shape, Shape::Ellipse { .. }) {
-            for i in 0..self.cols.len() {
-                for j in 0..=i {
-                    let (a, b) = (self.cols[i], self.cols[j]);
-                    p.push(a.max(b), a.min(b));
-                }
-            }
-        }
-        p
+        let curved = matches!(self.shape, Shape::Ellipse { .. });
+        lower_pattern(self.nv, if curved { &self.cols } else { &[] })
     }
     fn hess(
         &self,
