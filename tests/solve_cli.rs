@@ -244,3 +244,16 @@ fn a_given_order_is_solved_and_a_bad_name_is_a_usage_error() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--order: no city member `C[7]`"), "{err}");
 }
+
+#[test]
+fn a_clockwise_polygon_from_data_warns_and_is_visited() {
+    let out = tmp("cw-polygon");
+    let (code, _, err) = solve("polygons.tgx", "cw_polygons.json", &out, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("warning[W0154]: the vertices of the polygon of `P[2]` are clockwise; they are used in reverse order"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    // Both triangles touched at their apexes (4, 0) and (-4, 0), 0.5 s each.
+    let tf = s["objective"].as_f64().unwrap();
+    assert!((tf - 17.0).abs() < 2e-3, "tf = {tf}");
+}

@@ -230,8 +230,15 @@ fn module_items(m: &ir::Model, opts: Options) -> Result<TokenStream, Error> {
                     }
                     None => quote! { None },
                 };
+                let next = match s.next {
+                    Some([x, y]) => {
+                        let (x, y) = (usize_lit(x), usize_lit(y));
+                        quote! { Some([#x, #y]) }
+                    }
+                    None => quote! { None },
+                };
                 Ok(quote! {
-                    tgx_support::MaxOverSet { set: #set, over: #over, edge: #edge, vertex: #vertex }
+                    tgx_support::MaxOverSet { set: #set, over: #over, edge: #edge, vertex: #vertex, next: #next }
                 })
             })
             .collect::<Result<Vec<_>, Error>>()?;

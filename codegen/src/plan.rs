@@ -609,15 +609,41 @@ impl Builder<'_, '_> {
                             let want = Src::Data { data: *data, index };
                             phi.params.iter().position(|p| *p == want)
                         };
-                        at(0).zip(at(1)).map(|(x, y)| [x, y])
+                        // The edge's other end: the next vertex (wrapped).
+                        let next = |c: i64| {
+                            let mut index: Vec<spec::Index> =
+                                prefix.iter().map(index_term).collect();
+                            index.push(spec::Index {
+                                var: Some(*vertex),
+                                size: None,
+                                offset: 0,
+                            });
+                            index.push(spec::Index {
+                                var: None,
+                                size: None,
+                                offset: c,
+                            });
+                            let want = Src::DataWrapped {
+                                data: *data,
+                                index,
+                                wrap_dim: prefix.len(),
+                            };
+                            phi.params.iter().position(|p| *p == want)
+                        };
+                        (
+                            at(0).zip(at(1)).map(|(x, y)| [x, y]),
+                            next(0).zip(next(1)).map(|(x, y)| [x, y]),
+                        )
                     }
-                    _ => None,
+                    _ => (None, None),
                 };
+                let (vertex, next) = vertex;
                 self.max_over.push(crate::support::MaxOverSet {
                     set: sets.len(),
                     over,
                     edge: phi.clone(),
                     vertex,
+                    next,
                 });
                 phi.params = Vec::new();
             }

@@ -101,6 +101,10 @@ pub struct MaxOverSet {
     pub over: usize,
     pub edge: KRef,
     pub vertex: Option<[usize; 2]>,
+    /// Positions in `edge`'s params of the edge's other end (the next
+    /// vertex): a clockwise polygon's edges are turned around by swapping
+    /// them with `vertex`.
+    pub next: Option<[usize; 2]>,
 }
 
 /// Completes a problem instantiated from `spec` with the max-over set
@@ -163,6 +167,26 @@ pub fn apply_max_over(
                     }
                 }
                 params.extend(block);
+            }
+            // A clockwise polygon (data the check warned about, W0154):
+            // every edge turned around, so each inward half-plane test
+            // holds inside.
+            if let (Some(v), Some(n), true) = (s.vertex, s.next, vertices.len() == blocks) {
+                let k = vertices.len();
+                let area: f64 = (0..k)
+                    .map(|i| {
+                        let (a, b) = (vertices[i], vertices[(i + 1) % k]);
+                        a[0] * b[1] - b[0] * a[1]
+                    })
+                    .sum();
+                let w = s.edge.params.len();
+                if area < 0.0 && w > 0 {
+                    for block in params.chunks_mut(w) {
+                        block.swap(v[0], n[0]);
+                        block.swap(v[1], n[1]);
+                    }
+                    vertices.reverse();
+                }
             }
             m.params = params;
             if vertices.len() == blocks {

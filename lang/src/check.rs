@@ -554,9 +554,9 @@ fn fmt_vertices(v: &[[f64; 2]]) -> String {
 /// The diagnostic for a polygon's vertex list `v` (docs/SYNTAX.md:
 /// `polygon(V)` is convex with its vertices counter-clockwise), if any:
 ///
-/// * `W0154` clockwise, when `fixable` (literal vertices: the caller uses
-///   them reversed), else `E0123` (vertices from data: the data must be
-///   fixed — a clockwise polygon is an empty set);
+/// * `W0154` clockwise: literal vertices (`fixable`) are reversed by the
+///   caller; vertices from data have every edge turned around when the
+///   problem is built (`codegen::support::apply_max_over`);
 /// * `E0121` not convex (with its convex hull in the help);
 /// * `E0122` degenerate (a repeated vertex, zero area).
 ///
@@ -585,9 +585,14 @@ pub fn polygon_diagnostic(
             .with_help(format!("list them counter-clockwise: `polygon({})`", ccw())),
         ),
         geom::PolygonKind::Cw => Some(
-            Diagnostic::error("E0123", format!("the vertices of {what} are clockwise"), span, "clockwise with this data")
-                .with_note("`polygon(V)` takes its vertices counter-clockwise: clockwise, it is an empty set")
-                .with_help(format!("list them counter-clockwise in the data: {}", ccw())),
+            Diagnostic::warning(
+                "W0154",
+                format!("the vertices of {what} are clockwise; they are used in reverse order"),
+                span,
+                "clockwise with this data",
+            )
+            .with_note("`polygon(V)` takes its vertices counter-clockwise: the solver turns every edge around")
+            .with_help(format!("list them counter-clockwise in the data: {}", ccw())),
         ),
         geom::PolygonKind::NonConvex { at } => {
             let label = match at {

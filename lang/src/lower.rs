@@ -29,7 +29,7 @@
 //! | E0118 | a construct that is not supported (yet) in this position |
 //! | E0119 | a construct in the wrong place: a missing `time`/objective, a state without `(t0)`/`(tf)` in an endpoint expression, a relation where a set is needed |
 //! | E0120 | a file cannot be read ([`crate::driver`]) |
-//! | E0121–E0123 | polygons: not convex, degenerate, clockwise data ([`crate::check`]) |
+//! | E0121, E0122 | polygons: not convex, degenerate ([`crate::check`]); clockwise ones are W0154 |
 //! | E0124 | a functional of a forbidden set |
 //! | E0125 | an unbounded city (a half-space not intersected with a bounded set) |
 //! | W0150 | disjointness of cities cannot be proven (shape kind, moving sets) |
@@ -2470,8 +2470,24 @@ impl<'a> Lowerer<'a> {
                 }
             }
             SetShape::Polygon { vertices } => {
-                // max over edges of the signed distance (vertices CCW)
+                // max over edges of the signed distance, each times the
+                // orientation sign(area): a clockwise list from data (W0154)
+                // is the same set (a constant 1 for counter-clockwise
+                // literals, folded away)
                 let n = vertices.len();
+                let orient = {
+                    let terms: Vec<ExprId> = (0..n)
+                        .map(|k| {
+                            let ([x1, y1], [x2, y2]) = (vertices[k], vertices[(k + 1) % n]);
+                            let a = g.mul(x1, y2);
+                            let b = g.mul(x2, y1);
+                            g.sub(a, b)
+                        })
+                        .collect();
+                    let area = g.sum(&terms);
+                    g.apply(tgx_sym::Op::Sign, &[area])
+                        .unwrap_or_else(|_| g.constant(1.0))
+                };
                 let mut acc: Option<ExprId> = None;
                 for k in 0..n {
                     let [x1, y1] = vertices[k];
@@ -2488,6 +2504,7 @@ impl<'a> Lowerer<'a> {
                     };
                     let len = g.norm2(&[ex, ey]);
                     let q = g.div(c, len);
+                    let q = g.mul(orient, q);
                     acc = Some(match acc {
                         None => q,
                         Some(p) => g.max(p, q),

@@ -1,7 +1,8 @@
 //! Set checks (issue 18). Polygons: `polygon(V)` is convex with its vertices
 //! counter-clockwise (docs/SYNTAX.md). Literal vertices are checked when
 //! lowering — a clockwise list is reversed with a warning (W0154) — and
-//! vertices from data when the data is known (E0123 for clockwise). Not
+//! vertices from data when the data is known (W0154 for clockwise: the
+//! solver turns the edges around). Not
 //! convex: E0121; degenerate: E0122. A functional on a forbidden set: E0124.
 
 use tgx_lang::driver::{check_bytes, Outcome};
@@ -133,17 +134,17 @@ fn polygon_in_set_algebra_is_checked_too() {
 }
 
 #[test]
-fn clockwise_polygon_family_from_data_is_an_error() {
+fn clockwise_polygon_family_from_data_is_turned_around_with_a_warning() {
     let src = model(
         "data verts[N][3][2] = [[[0, 0], [1, 0], [0, 1]], [[5, 5], [5, 6], [6, 5]]]\n",
         "city P[i in 1..N] = polygon(verts[i])",
     );
     let out = check(&src);
-    assert_eq!(codes(&out), ["E0123"], "{}", out.render());
+    assert_eq!(codes(&out), ["W0154"], "{}", out.render());
     let d = &out.diags[0];
     assert_eq!(
         d.message,
-        "the vertices of the polygon of `P[2]` are clockwise"
+        "the vertices of the polygon of `P[2]` are clockwise; they are used in reverse order"
     );
     // the set's name (the IR keeps no span of the shape)
     let at = src.find("city P[").expect("decl") + 5;
@@ -153,7 +154,7 @@ fn clockwise_polygon_family_from_data_is_an_error() {
         d.help.as_deref(),
         Some("list them counter-clockwise in the data: [[6, 5], [5, 6], [5, 5]]")
     );
-    assert!(out.model.is_none());
+    assert!(out.model.is_some(), "a warning: the model is built");
 }
 
 #[test]
@@ -189,17 +190,17 @@ fn good_polygons_from_data_pass() {
 }
 
 #[test]
-fn clockwise_polygon_in_a_data_file_is_an_error() {
+fn clockwise_polygon_in_a_data_file_is_turned_around_with_a_warning() {
     let src = model(
         "data verts[N][3][2]\n",
         "forbid F[k in 1..N] = polygon(verts[k])",
     );
     let data = r#"{"verts": [[[0, 0], [0, 1], [1, 0]]]}"#;
     let out = check_bytes("m.tgx", src.as_bytes(), Some(("d.json", data)));
-    assert_eq!(codes(&out), ["E0123"], "{}", out.render());
+    assert_eq!(codes(&out), ["W0154"], "{}", out.render());
     assert_eq!(
         out.diags[0].message,
-        "the vertices of the polygon of `F[1]` are clockwise"
+        "the vertices of the polygon of `F[1]` are clockwise; they are used in reverse order"
     );
     // without data nothing is known yet
     let out = check(&src);
@@ -247,10 +248,10 @@ fn clockwise_member_of_a_sized_vertex_table_is_an_error() {
     assert!(matches!(m.sets[0].shape, SetShape::PolygonTable { .. }));
     let bad = r#"{"verts": [[[0, 0], [1, 0], [1, 1], [0, 1]], [[5, 5], [5, 6], [6, 6], [6, 5]]]}"#;
     let out = check_bytes("m.tgx", src.as_bytes(), Some(("d.json", bad)));
-    assert_eq!(codes(&out), ["E0123"], "{}", out.render());
+    assert_eq!(codes(&out), ["W0154"], "{}", out.render());
     assert_eq!(
         out.diags[0].message,
-        "the vertices of the polygon of `C[2]` are clockwise"
+        "the vertices of the polygon of `C[2]` are clockwise; they are used in reverse order"
     );
     assert_eq!(
         out.diags[0].help.as_deref(),
