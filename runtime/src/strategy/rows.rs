@@ -79,19 +79,19 @@ impl PointFn for QuadricRows {
     }
     fn eval(&self, v: &[f64], _: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
         let d = self.d();
-        let p: Vec<f64> = self.cols.iter().map(|&c| v[c]).collect();
+        let p = |i: usize| v[self.cols[i]];
         for (r, o) in out.iter_mut().enumerate() {
             let (q, b) = (&self.q[r], &self.b[r]);
             // Linear part first, in the order of the old edge rows, so a
             // box's or polygon's rows are bit for bit what they were.
             let mut lin = 0.0;
-            for i in 0..d {
-                lin += b[i] * p[i];
+            for (i, bi) in b.iter().enumerate() {
+                lin += bi * p(i);
             }
             let mut quad = 0.0;
             for i in 0..d {
                 for j in 0..d {
-                    quad += q[i * d + j] * p[i] * p[j];
+                    quad += q[i * d + j] * p(i) * p(j);
                 }
             }
             *o = lin + quad + self.c[r];
@@ -109,10 +109,9 @@ impl PointFn for QuadricRows {
     }
     fn jac(&self, v: &[f64], _: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
         let d = self.d();
-        let p: Vec<f64> = self.cols.iter().map(|&c| v[c]).collect();
         for r in 0..self.nout() {
             for i in 0..d {
-                let qp: f64 = (0..d).map(|j| self.q[r][i * d + j] * p[j]).sum();
+                let qp: f64 = (0..d).map(|j| self.q[r][i * d + j] * v[self.cols[j]]).sum();
                 vals[r * d + i] = self.b[r][i] + 2.0 * qp;
             }
         }
@@ -332,11 +331,7 @@ pub(crate) fn forbid_parts(
         .iter()
         .map(|p| {
             Some(Bound {
-                kernel: Arc::new(PrimPhi {
-                    nv: problem.nv(),
-                    cols: cols.clone(),
-                    shape: p.clone(),
-                }),
+                kernel: Arc::new(PrimPhi::new(problem.nv(), &cols, p)),
                 params: Vec::new(),
             })
         })
@@ -350,9 +345,39 @@ struct PrimPhi {
     nv: usize,
     cols: Vec<usize>,
     shape: Shape,
+    /// An ellipse's set function as one quadric row (built once: value,
+    /// gradient and Hessian without work per call).
+    quad: Option<QuadricRows>,
 }
 
 impl PrimPhi {
+    fn new(nv: usize, cols: &[usize], shape: &Shape) -> PrimPhi {
+        let quad = match shape {
+            Shape::Ellipse {
+                center,
+                axes,
+                angle,
+            } => {
+                let mut r = QuadricRows {
+                    nv,
+                    cols: cols.to_vec(),
+                    q: Vec::new(),
+                    b: Vec::new(),
+                    c: Vec::new(),
+                };
+                r.ellipse(center, axes, *angle, 1.0);
+                Some(r)
+            }
+            _ => None,
+        };
+        PrimPhi {
+            nv,
+            cols: cols.to_vec(),
+            shape: shape.clone(),
+            quad,
+        }
+    }
+
     fn point(&self, v: &[f64]) -> Vec<f64> {
         self.cols.iter().map(|&c| v[c]).collect()
     }
@@ -369,6 +394,9 @@ impl PointFn for PrimPhi {
         1
     }
     fn eval(&self, v: &[f64], _: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+        if let Some(q) = &self.quad {
+            return q.eval(v, &[], out);
+        }
         out[0] = self.shape.phi(&self.point(v));
         Ok(())
     }
@@ -380,14 +408,19 @@ impl PointFn for PrimPhi {
         p
     }
     fn jac(&self, v: &[f64], _: &[f64], vals: &mut [f64]) -> Result<(), EvalError> {
+        if let Some(q) = &self.quad {
+            return q.jac(v, &[], vals);
+        }
         let p = self.point(v);
         let g = prim_gradient(&self.shape, &p);
         vals[..g.len()].copy_from_slice(&g);
         Ok(())
     }
     fn hess_pattern(&self) -> Pattern {
-        let curved = matches!(self.shape, Shape::Ellipse { .. });
-        lower_pattern(self.nv, if curved { &self.cols } else { &[] })
+        match &self.quad {
+            Some(q) => q.hess_pattern(),
+            None => Pattern::new(self.nv, self.nv),
+        }
     }
     fn hess(
         &self,
@@ -396,48 +429,18 @@ impl PointFn for PrimPhi {
         lambda: &[f64],
         vals: &mut [f64],
     ) -> Result<(), EvalError> {
-        if let Shape::Ellipse {
-            center,
-            axes,
-            angle,
-        } = &self.shape
-        {
-            let mut r = QuadricRows {
-                nv: self.nv,
-                cols: self.cols.clone(),
-                q: Vec::new(),
-                b: Vec::new(),
-                c: Vec::new(),
-            };
-            r.ellipse(center, axes, *angle, 1.0);
-            r.hess(&[], &[], lambda, vals)?;
+        match &self.quad {
+            Some(q) => q.hess(&[], &[], lambda, vals),
+            None => Ok(()),
         }
-        Ok(())
     }
 }
 
-/// A (sub)gradient of a primitive's [`Shape::phi`] at `p`.
+/// A (sub)gradient of a box's, polygon's or half-space's [`Shape::phi`]
+/// at `p` (ellipses go through [`PrimPhi::quad`]).
 fn prim_gradient(s: &Shape, p: &[f64]) -> Vec<f64> {
     let d = p.len();
     match s {
-        Shape::Ellipse {
-            center,
-            axes,
-            angle,
-        } => {
-            let mut r = QuadricRows {
-                nv: d,
-                cols: (0..d).collect(),
-                q: Vec::new(),
-                b: Vec::new(),
-                c: Vec::new(),
-            };
-            r.ellipse(center, axes, *angle, 1.0);
-            let mut g = vec![0.0; d];
-            // Within the crate's own kernel: cannot fail.
-            let _ = r.jac(p, &[], &mut g);
-            g
-        }
         Shape::Box { lo, hi } => {
             let mut g = vec![0.0; d];
             let (mut best, mut at) = (f64::NEG_INFINITY, 0);
@@ -547,6 +550,30 @@ mod tests {
                 hv[n]
             );
         }
+    }
+
+    #[test]
+    fn forbidden_part_of_an_ellipse_matches_its_shape() {
+        let e = Shape::Ellipse {
+            center: vec![1.0, -2.0],
+            axes: vec![2.0, 0.5],
+            angle: 0.7,
+        };
+        let k = PrimPhi::new(4, &[2, 0], &e);
+        let v = [0.3, 9.0, 1.9, 0.0];
+        let mut out = [0.0];
+        k.eval(&v, &[], &mut out).unwrap();
+        assert!((out[0] - e.phi(&[v[2], v[0]])).abs() < 1e-12);
+        let mut g = vec![0.0; 2];
+        k.jac(&v, &[], &mut g).unwrap();
+        for (n, &c) in [2usize, 0].iter().enumerate() {
+            let (mut a, mut b) = (v, v);
+            a[c] += 1e-6;
+            b[c] -= 1e-6;
+            let fd = (e.phi(&[a[2], a[0]]) - e.phi(&[b[2], b[0]])) / 2e-6;
+            assert!((fd - g[n]).abs() < 1e-6, "d/dv{c}: {fd} vs {}", g[n]);
+        }
+        assert_eq!(k.hess_pattern().nnz(), 3);
     }
 
     #[test]
