@@ -142,12 +142,13 @@ enum Command {
         /// Write into a non-empty directory.
         #[arg(long)]
         force: bool,
-        /// Depend on the tgx-runtime crate in this directory (written as a
-        /// path relative to the crate); default: this workspace's runtime
-        /// when found, else the registry version.
+        /// Depend on the tgx-runtime crate in this directory and on
+        /// tgx-problem beside it (`DIR/../problem`), written as paths
+        /// relative to the crate; default: this workspace's crates when
+        /// found, else the registry versions.
         #[arg(long, value_name = "DIR", conflicts_with = "runtime_version")]
         runtime_path: Option<String>,
-        /// Depend on this registry version of tgx-runtime.
+        /// Depend on this registry version of tgx-problem and tgx-runtime.
         #[arg(long, value_name = "VER")]
         runtime_version: Option<String>,
     },

@@ -2,7 +2,7 @@
 //!
 //! [`model`] returns `pub mod <name> { … }` containing
 //! * one unit struct per kernel implementing
-//!   [`tgx_runtime::tgraph::PointFn`]: `eval`, `jac`, `hess` each a straight
+//!   [`tgx_problem::tgraph::PointFn`]: `eval`, `jac`, `hess` each a straight
 //!   line of `let`s, one per graph node the outputs need, in graph order (so
 //!   common subexpressions are computed once), written with
 //!   [`tgx_sym::Op::rust_form`] and the helpers of
@@ -18,7 +18,7 @@
 //!
 //! The generated code depends on `tgx-runtime` alone and uses no `unsafe`.
 //!
-//! [`Spec::instantiate`]: tgx_runtime::tgraph::spec::Spec::instantiate
+//! [`Spec::instantiate`]: tgx_problem::tgraph::spec::Spec::instantiate
 
 use crate::names;
 use crate::plan::{self, KDef, Options};
@@ -28,9 +28,9 @@ use quote::{format_ident, quote};
 use std::collections::HashMap;
 use std::sync::Arc;
 use tgx_lang::ir::{self, ExprId, Graph};
-use tgx_runtime::model::{EvalError, Pattern};
-use tgx_runtime::tgraph::spec::{self, EndIn, KRef, Src};
-use tgx_runtime::tgraph::{Kernel, PointFn, SetRole};
+use tgx_problem::model::{EvalError, Pattern};
+use tgx_problem::tgraph::spec::{self, EndIn, KRef, Src};
+use tgx_problem::tgraph::{Kernel, PointFn, SetRole};
 use tgx_sym::{Node, Op, RustForm};
 
 /// Stands for a kernel while the tables are built; never evaluated.
@@ -95,6 +95,28 @@ pub fn module_name(m: &ir::Model) -> String {
     }
 }
 
+/// `ts` with every path through `tgx_problem` sent through `krate`
+/// instead: generated code names `::tgx_problem::…` (what a crate written by
+/// `tgxc build` depends on); `tgx-runtime` re-exports the same modules
+/// under the same paths, so the `tgraph!` macro rewrites its expansion to
+/// `::tgx_runtime::…` and its users depend on one crate.
+pub fn via_crate(ts: TokenStream, krate: &str) -> TokenStream {
+    use proc_macro2::{Group, Ident, TokenTree};
+    ts.into_iter()
+        .map(|tt| match tt {
+            TokenTree::Ident(i) if i == "tgx_problem" => {
+                TokenTree::Ident(Ident::new(krate, i.span()))
+            }
+            TokenTree::Group(g) => {
+                let mut n = Group::new(g.delimiter(), via_crate(g.stream(), krate));
+                n.set_span(g.span());
+                TokenTree::Group(n)
+            }
+            tt => tt,
+        })
+        .collect()
+}
+
 /// The generated module for `m`.
 pub fn model(m: &ir::Model) -> Result<TokenStream, Error> {
     model_with(m, Options::default())
@@ -114,7 +136,7 @@ pub fn model_source(m: &ir::Model) -> Result<String, Error> {
 
 /// [`model`] with options: `pub mod <name> { … }` with the kernels of
 /// `opts`, `problem(&Data)`, and `job(&Data)` — the job every front door
-/// solves ([`tgx_runtime::pipeline::Job`]). When the epigraph form of
+/// solves ([`tgx_problem::Job`]). When the epigraph form of
 /// `opts` applies, the module also holds `pub mod as_written { … }`, the
 /// model as written ([`Options::as_written`]) that `job` judges the
 /// answer on.
@@ -147,8 +169,8 @@ pub fn model_with(m: &ir::Model, opts: Options) -> Result<TokenStream, Error> {
 
             /// The job every front door solves
             /// (`tgx_runtime::pipeline::solve(&job(&data)?, &Options::default())`).
-            pub fn job(data: &Data) -> Result<::tgx_runtime::pipeline::Job, DataError> {
-                Ok(::tgx_runtime::pipeline::Job {
+            pub fn job(data: &Data) -> Result<::tgx_problem::Job, DataError> {
+                Ok(::tgx_problem::Job {
                     problem: problem(data)?,
                     judge: #judge,
                     maximize: MAXIMIZE,
@@ -156,7 +178,7 @@ pub fn model_with(m: &ir::Model, opts: Options) -> Result<TokenStream, Error> {
             }
 
             /// [`job`] for a JSON data file's text.
-            pub fn job_from_json(text: &str) -> Result<::tgx_runtime::pipeline::Job, DataError> {
+            pub fn job_from_json(text: &str) -> Result<::tgx_problem::Job, DataError> {
                 job(&Data::from_json_str(text)?)
             }
         }
@@ -259,9 +281,9 @@ fn module_items(m: &ir::Model, opts: Options) -> Result<TokenStream, Error> {
     let name = &m.name;
     let maximize = m.objective.sense == ir::Sense::Maximize;
     Ok(quote! {
-            use ::tgx_runtime::model::{EvalError, Pattern};
-            use ::tgx_runtime::tgraph::spec::*;
-            use ::tgx_runtime::tgraph::{Data, DataError, PointFn, Problem};
+            use ::tgx_problem::model::{EvalError, Pattern};
+            use ::tgx_problem::tgraph::spec::*;
+            use ::tgx_problem::tgraph::{Data, DataError, PointFn, Problem};
             use ::std::sync::Arc;
 
             /// The model's name.
@@ -781,8 +803,8 @@ impl Tables<'_> {
             .map(|st| {
                 let n = &st.name;
                 let role = match st.role {
-                    SetRole::City => quote! { ::tgx_runtime::tgraph::SetRole::City },
-                    SetRole::Forbidden => quote! { ::tgx_runtime::tgraph::SetRole::Forbidden },
+                    SetRole::City => quote! { ::tgx_problem::tgraph::SetRole::City },
+                    SetRole::Forbidden => quote! { ::tgx_problem::tgraph::SetRole::Forbidden },
                 };
                 let phi = self.kref(&st.phi)?;
                 let index = opt_usize(st.index);

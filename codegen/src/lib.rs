@@ -1,16 +1,16 @@
 //! `tgx-codegen`: from a checked T-graph model (the `tgx-lang` IR) to the
-//! kernels of a [`tgx_runtime::tgraph::Problem`], two ways:
+//! kernels of a [`tgx_problem::tgraph::Problem`], two ways:
 //!
 //! * [`tape`]: evaluated in-process by `tgx-sym` tapes (no compile step);
-//! * [`emit`]: Rust source implementing [`tgx_runtime::tgraph::PointFn`]
+//! * [`emit`]: Rust source implementing [`tgx_problem::tgraph::PointFn`]
 //!   for every kernel, plus a `problem(&Data)` function that reads the data
 //!   at run time (code size follows the model, never the data).
 //!
 //! Both go through [`plan::build`], which derives every kernel
 //! symbolically (labels substituted, Jacobians and Lagrangian Hessians with
 //! sparsity) and describes instantiation as a
-//! [`tgx_runtime::tgraph::spec::Spec`]; the runtime's
-//! [`Spec::instantiate`](tgx_runtime::tgraph::spec::Spec::instantiate)
+//! [`tgx_problem::tgraph::spec::Spec`]; the runtime's
+//! [`Spec::instantiate`](tgx_problem::tgraph::spec::Spec::instantiate)
 //! builds the problem for a data set, for both backends alike.
 //!
 //! Entry points for users: [`compile`] (from `build.rs`, like prost-build),
@@ -41,7 +41,7 @@ pub enum Error {
     Unsupported(String),
     /// The data does not fit the model.
     #[error("{0}")]
-    Data(tgx_runtime::tgraph::DataError),
+    Data(tgx_problem::tgraph::DataError),
     #[error("{path}: {source}")]
     Io {
         path: String,

@@ -5,7 +5,7 @@
 //! the runtime's phase point or over an endpoint piece's inputs, their sparse
 //! Jacobian and lower-triangle Lagrangian Hessian, multipliers as `Param`
 //! slots appended after the data params), together with a
-//! [`tgx_runtime::tgraph::spec::Spec`] that says how data fills the kernels'
+//! [`tgx_problem::tgraph::spec::Spec`] that says how data fills the kernels'
 //! params and how families are iterated. A backend supplies the `factory`
 //! that turns a `KDef` into a runtime kernel: the tape backend compiles
 //! tapes, the emitter records which generated struct stands for it.
@@ -34,13 +34,13 @@
 //!   collocation solver needs them twice differentiable, and `‖dl/dt‖` is
 //!   not at rest. The exact verifier re-evaluates the exact distance.
 //!
-//! [`Composite`]: tgx_runtime::tgraph::Composite
+//! [`Composite`]: tgx_problem::tgraph::Composite
 
 use crate::Error;
 use std::collections::HashMap;
 use tgx_lang::ir::{self, EndVar, ExprId, Graph, ParamRef};
-use tgx_runtime::tgraph::spec::{self, EndIn, KRef, Src};
-use tgx_runtime::tgraph::{Kernel, SetRole};
+use tgx_problem::tgraph::spec::{self, EndIn, KRef, Src};
+use tgx_problem::tgraph::{Kernel, SetRole};
 use tgx_sym::{Node, Op, Pattern};
 
 /// Knobs of the lowering to kernels.

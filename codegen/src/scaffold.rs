@@ -126,21 +126,27 @@ fn relative_path(from: &Path, to: &Path) -> PathBuf {
     out
 }
 
-/// The `tgx-runtime = …` dependency line and, for a path dependency, the
-/// runtime's workspace root (whose `Cargo.lock` pins its dependencies).
+/// The `tgx-problem = …` and (optional) `tgx-runtime = …` dependency lines
+/// and, for a path dependency, the runtime's workspace root (whose
+/// `Cargo.lock` pins its dependencies). `tgx-problem` is the runtime
+/// directory's sibling `problem/` (the workspace layout) at the same version.
 fn runtime_dependency(dir: &Path, dep: &RuntimeDep) -> (String, Option<PathBuf>) {
-    let version = || {
-        format!(
-            "tgx-runtime = {}",
-            toml_str(concat!(
-                env!("CARGO_PKG_VERSION_MAJOR"),
-                ".",
-                env!("CARGO_PKG_VERSION_MINOR")
-            ))
+    let lines = |problem: String, runtime: String| {
+        format!("tgx-problem = {problem}\ntgx-runtime = {runtime}")
+    };
+    let version = |v: &str| {
+        lines(
+            toml_str(v),
+            format!("{{ version = {}, optional = true }}", toml_str(v)),
         )
     };
+    let own = concat!(
+        env!("CARGO_PKG_VERSION_MAJOR"),
+        ".",
+        env!("CARGO_PKG_VERSION_MINOR")
+    );
     let path = match dep {
-        RuntimeDep::Version(v) => return (format!("tgx-runtime = {}", toml_str(v)), None),
+        RuntimeDep::Version(v) => return (version(v), None),
         RuntimeDep::Path(p) => Some(p.clone()),
         RuntimeDep::Auto => dir
             .ancestors()
@@ -149,15 +155,24 @@ fn runtime_dependency(dir: &Path, dep: &RuntimeDep) -> (String, Option<PathBuf>)
             .or_else(|| Some(build_workspace_runtime()).filter(|r| is_runtime_dir(r))),
     };
     let Some(path) = path.and_then(|p| p.canonicalize().ok()) else {
-        return (version(), None);
+        return (version(own), None);
     };
-    let rel = relative_path(dir, &path);
+    let Some(root) = path.parent().map(Path::to_path_buf) else {
+        return (version(own), None);
+    };
     // TOML strings take `/` on every platform.
-    let rel = rel.to_string_lossy().replace('\\', "/");
-    let root = path.parent().map(Path::to_path_buf);
+    let rel = |p: &Path| relative_path(dir, p).to_string_lossy().replace('\\', "/");
+    let problem = root.join("problem");
+    let problem = match problem.canonicalize() {
+        Ok(p) => format!("{{ path = {} }}", toml_str(&rel(&p))),
+        Err(_) => toml_str(own),
+    };
     (
-        format!("tgx-runtime = {{ path = {} }}", toml_str(&rel)),
-        root,
+        lines(
+            problem,
+            format!("{{ path = {}, optional = true }}", toml_str(&rel(&path))),
+        ),
+        Some(root),
     )
 }
 
@@ -202,7 +217,7 @@ pub fn build_crate(
 ///   `cargo build --offline` work where the workspace builds);
 /// * `src/lib.rs`: the generated module, re-exported;
 /// * `src/main.rs`: `DATA.json [-o DIR] [--step H] …` — reads the data and
-///   runs [`tgx_runtime::pipeline::binary_main`]: the pipeline, defaults,
+///   runs `tgx_runtime::pipeline::binary_main`: the pipeline, defaults,
 ///   files and exit codes of `tgxc solve`;
 /// * `model.tgx`: a copy of the model.
 ///
@@ -238,9 +253,18 @@ pub fn build_crate_with(
             "# Written by `tgxc build` from model `{model}`.\n\
              [package]\nname = {name}\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\n\
              [dependencies]\n\
-             # A path relative to this directory (`tgxc build --runtime-path DIR`)\n\
-             # or a registry version (`tgxc build --runtime-version 0.1`).\n\
+             # The problem description the generated module is written against\n\
+             # (light: builds in seconds) and the solver the binary runs.\n\
+             # Paths relative to this directory (`tgxc build --runtime-path DIR`)\n\
+             # or registry versions (`tgxc build --runtime-version 0.1`).\n\
              {runtime}\n\n\
+             [features]\n\
+             # The solver (`tgx-runtime`): the binary needs it. The library alone\n\
+             # (`cargo build --lib --no-default-features`) is the generated\n\
+             # module over `tgx-problem`.\n\
+             default = [\"solver\"]\n\
+             solver = [\"dep:tgx-runtime\"]\n\n\
+             [[bin]]\nname = {name}\npath = \"src/main.rs\"\nrequired-features = [\"solver\"]\n\n\
              # The solver is slow unoptimised: optimise dependencies in debug builds.\n\
              [profile.dev.package.\"*\"]\nopt-level = 2\n\n\
              # A crate of its own, even when written inside another workspace.\n[workspace]\n",
@@ -277,7 +301,7 @@ pub fn build_crate_with(
 
 /// The `src/main.rs` of a crate written by [`build_crate_with`]: the
 /// generated module's `job_from_json` handed to
-/// [`tgx_runtime::pipeline::binary_main`], the same pipeline, defaults,
+/// `tgx_runtime::pipeline::binary_main`, the same pipeline, defaults,
 /// output files and exit codes as `tgxc solve` (`lib` a path to the
 /// generated module or a crate re-exporting it).
 pub fn main_source(lib: &str, model: &str) -> String {
@@ -379,14 +403,20 @@ mod tests {
     fn runtime_dependency_lines() {
         let tmp = std::env::temp_dir();
         let (line, root) = runtime_dependency(&tmp, &RuntimeDep::Version("0.3".into()));
-        assert_eq!(line, "tgx-runtime = \"0.3\"");
+        assert_eq!(
+            line,
+            "tgx-problem = \"0.3\"\ntgx-runtime = { version = \"0.3\", optional = true }"
+        );
         assert_eq!(root, None);
         // A path that is not there falls back to the version of this crate.
         let (line, root) = runtime_dependency(
             &tmp,
             &RuntimeDep::Path(PathBuf::from("/nonexistent/tgx/runtime")),
         );
-        assert_eq!(line, "tgx-runtime = \"0.1\"");
+        assert_eq!(
+            line,
+            "tgx-problem = \"0.1\"\ntgx-runtime = { version = \"0.1\", optional = true }"
+        );
         assert_eq!(root, None);
         // This workspace's runtime, relative to the output directory.
         let ws = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -394,7 +424,11 @@ mod tests {
             .canonicalize()
             .expect("workspace");
         let (line, root) = runtime_dependency(&ws.join("a").join("b"), &RuntimeDep::Auto);
-        assert_eq!(line, "tgx-runtime = { path = \"../../runtime\" }");
+        assert_eq!(
+            line,
+            "tgx-problem = { path = \"../../problem\" }\n\
+             tgx-runtime = { path = \"../../runtime\", optional = true }"
+        );
         assert_eq!(root, Some(ws));
     }
 }

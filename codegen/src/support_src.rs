@@ -3,9 +3,9 @@
 // inner attributes, free of warnings and clippy lints.
 
 use ::std::sync::Arc;
-use ::tgx_runtime::model::{EvalError, Pattern};
-use ::tgx_runtime::tgraph::spec::{KRef, Spec};
-use ::tgx_runtime::tgraph::{Data, DataError, Geometry, Kernel, PointFn, Problem};
+use ::tgx_problem::model::{EvalError, Pattern};
+use ::tgx_problem::tgraph::spec::{KRef, Spec};
+use ::tgx_problem::tgraph::{Data, DataError, Geometry, Kernel, PointFn, Problem};
 
 /// `y = max_k f(input; params[k·np .. (k+1)·np])` over `blocks` parameter
 /// blocks of a one-output kernel `f` (`np = f.nparam()`). Derivatives are
@@ -130,7 +130,7 @@ pub fn apply_max_over(
                 s.set, s.over
             )));
         };
-        let bound = |e: &::tgx_runtime::tgraph::spec::SizeExpr| -> i64 {
+        let bound = |e: &::tgx_problem::tgraph::spec::SizeExpr| -> i64 {
             e.size
                 .and_then(|k| env.sizes.get(k))
                 .map_or(0, |&n| n as i64)
@@ -190,7 +190,7 @@ pub fn apply_max_over(
             }
             m.params = params;
             if vertices.len() == blocks {
-                m.shape = Some(::tgx_runtime::shape::Shape::Polygon {
+                m.shape = Some(::tgx_problem::shape::Shape::Polygon {
                     vertices: vertices.clone(),
                 });
                 m.geometry = Some(Geometry::Polygon { vertices });

@@ -11,8 +11,8 @@ use crate::support::{self, MaxOverSet};
 use crate::Error;
 use std::sync::{Arc, Mutex};
 use tgx_lang::ir::{self, Graph, Instance};
-use tgx_runtime::model::{EvalError, Pattern};
-use tgx_runtime::tgraph::{spec, Data, DataError, Kernel, PointFn, Problem};
+use tgx_problem::model::{EvalError, Pattern};
+use tgx_problem::tgraph::{spec, Data, DataError, Kernel, PointFn, Problem};
 use tgx_sym::{Tape, Workspace};
 
 /// A kernel evaluated by tapes.
@@ -238,12 +238,12 @@ pub fn problem_from_data(ir: &ir::Model, data: &Data) -> Result<Problem, Error> 
 /// The job every front door solves for a checked model and its data: the
 /// problem of [`Options::default`] and, when the epigraph form applies, the
 /// model as written ([`Options::as_written`]) to judge the answer on.
-pub fn job(ir: &ir::Model, data: &Instance) -> Result<tgx_runtime::pipeline::Job, Error> {
+pub fn job(ir: &ir::Model, data: &Instance) -> Result<tgx_problem::Job, Error> {
     job_from_data(ir, &data_of(ir, data))
 }
 
 /// [`job`] for a runtime data set.
-pub fn job_from_data(ir: &ir::Model, data: &Data) -> Result<tgx_runtime::pipeline::Job, Error> {
+pub fn job_from_data(ir: &ir::Model, data: &Data) -> Result<tgx_problem::Job, Error> {
     let problem = spec(ir)?.instantiate(data).map_err(Error::Data)?;
     let judge = if tgx_lang::epigraph::apply(ir).applied() {
         Some(
@@ -254,7 +254,7 @@ pub fn job_from_data(ir: &ir::Model, data: &Data) -> Result<tgx_runtime::pipelin
     } else {
         None
     };
-    Ok(tgx_runtime::pipeline::Job {
+    Ok(tgx_problem::Job {
         problem,
         judge,
         maximize: ir.objective.sense == ir::Sense::Maximize,

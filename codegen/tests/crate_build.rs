@@ -1,7 +1,9 @@
-//! The crate `tgxc build` writes really builds, without warnings, offline,
-//! and its binary solves a small data set. Ignored by default (see below
-//! for why it is slow); the same `main.rs` is compiled and run in the
-//! workspace build by `tgx-codegen-demo`'s `solve-dwell` binary.
+//! The crate `tgxc build` writes really builds, without warnings, offline:
+//! its library alone over `tgx-problem` (no solver in its dependency tree;
+//! run by default), and its binary, which solves a small data set (ignored
+//! by default, see below for why it is slow; the same `main.rs` is compiled
+//! and run in the workspace build by `tgx-codegen-demo`'s `solve-dwell`
+//! binary).
 //!
 //! The nested `cargo build --offline` shares this test's target directory.
 //! FIXME(ci): that does not make it reuse the workspace's compiled
@@ -23,6 +25,67 @@ fn target_dir() -> Option<PathBuf> {
 
 fn cargo() -> Command {
     Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
+}
+
+/// The library of a generated crate, built without the `solver` feature,
+/// depends on `tgx-problem` and `serde_json` alone (no faer, clarabel,
+/// plotters or tgx-runtime) and builds without warnings. Its cold build time
+/// is measured in the README (`bench/crate_build.sh`), not asserted here.
+#[test]
+fn generated_library_builds_without_the_solver() {
+    let Some(target) = target_dir() else {
+        panic!("cannot locate the target directory");
+    };
+    let base = std::env::temp_dir().join(format!("tgx-lib-build-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let dir = base.join("crate");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fast_tsp_dwell.tgx");
+    tgx_codegen::build_crate(&model, &dir, false).expect("build_crate");
+    let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
+    assert!(
+        toml.contains("tgx-problem = { path = \"../")
+            && toml.contains("optional = true")
+            && toml.contains("required-features = [\"solver\"]"),
+        "problem crate, optional solver:\n{toml}"
+    );
+    let tree = cargo()
+        .current_dir(&dir)
+        .args(["tree", "--offline", "--no-default-features", "-e", "normal"])
+        .args(["--prefix", "none"])
+        .output()
+        .expect("cargo tree runs");
+    let tree = String::from_utf8_lossy(&tree.stdout);
+    let crates: Vec<&str> = tree
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert!(crates.contains(&"tgx-problem"), "{tree}");
+    for heavy in ["tgx-runtime", "faer", "clarabel", "plotters", "nalgebra"] {
+        assert!(
+            !crates.contains(&heavy),
+            "{heavy} in the library's tree:\n{tree}"
+        );
+    }
+
+    let t = std::time::Instant::now();
+    let out = cargo()
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("RUSTFLAGS")
+        .args(["build", "--lib", "--no-default-features", "--offline"])
+        .args([
+            "--message-format=short",
+            "--config",
+            "profile.dev.debug=false",
+        ])
+        .output()
+        .expect("cargo runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("nested cargo build --lib: {:?}\n{stderr}", t.elapsed());
+    assert!(out.status.success(), "cargo build failed:\n{stderr}");
+    let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("warning")).collect();
+    assert!(warnings.is_empty(), "warnings:\n{}", warnings.join("\n"));
+    let _ = std::fs::remove_dir_all(&base);
 }
 
 #[test]

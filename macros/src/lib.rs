@@ -1,7 +1,8 @@
 //! `tgx-macros`: `tgraph!` / `tgraph_file!`, a thin dispatcher over
 //! `tgx-codegen`. Both expand to the module [`tgx_codegen::emit::model`]
 //! generates (`pub mod <model name> { … problem(&Data), job(&Data) … }`);
-//! the code depends on `tgx-runtime` only. Solve with the one pipeline
+//! the code names `::tgx_runtime::…` only (generated code's
+//! `::tgx_problem` paths rewritten by [`tgx_codegen::emit::via_crate`]). Solve with the one pipeline
 //! every front door uses:
 //! `tgx_runtime::pipeline::solve(&m::job(&data)?, &Options::default())`.
 //!
@@ -59,7 +60,7 @@ fn expand_source(
         }
     };
     let body = match tgx_codegen::emit::model(&m) {
-        Ok(ts) => ts,
+        Ok(ts) => tgx_codegen::emit::via_crate(ts, "tgx_runtime"),
         Err(e) => {
             let text = format!("{file_name}: {e}");
             return quote::quote_spanned! { span => compile_error!(#text); };

@@ -60,13 +60,10 @@
 pub mod ad;
 pub mod discrete;
 pub mod kernel_ad;
-pub mod model;
 pub mod output;
 pub mod pipeline;
 pub mod problems;
-pub mod shape;
 pub mod strategy;
-pub mod tgraph;
 pub mod verify;
 
 mod colloc;
@@ -86,6 +83,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 pub use model::{endpoint_len, EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
+/// The problem description (the [`Model`] trait, `tgraph`, shapes), from
+/// `tgx-problem`, under the paths it always had here.
+pub use tgx_problem::{model, plane, shape, tgraph, Job};
 
 /// Collocation scheme, the same for every phase.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -11,7 +11,6 @@
 #![allow(clippy::needless_range_loop)]
 
 use clarabel::algebra::CscMatrix;
-use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::model::{endpoint_len, EvalError, Model, Pattern, PhaseNames};
 use crate::sparse::assemble;
@@ -164,10 +163,20 @@ fn make_psd(b: &mut [f64], d: usize, l: &mut [f64]) -> bool {
     if chol_ok(b, d, l) {
         return false;
     }
-    let m = DMatrix::from_row_slice(d, d, b);
-    let eig = SymmetricEigen::new(m);
+    let m = faer::Mat::from_fn(d, d, |i, j| b[i * d + j]);
+    let Ok(eig) = m.self_adjoint_eigen(faer::Side::Lower) else {
+        // No convergence (not seen on finite blocks): a shift by the
+        // Gershgorin bound makes the block positive semidefinite.
+        let shift = (0..d)
+            .map(|i| (0..d).map(|j| b[i * d + j].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        for i in 0..d {
+            b[i * d + i] += shift;
+        }
+        return true;
+    };
     let mut changed = false;
-    let mut lam = eig.eigenvalues.clone();
+    let mut lam: Vec<f64> = (0..d).map(|k| eig.S().column_vector()[k]).collect();
     for v in lam.iter_mut() {
         if *v < 0.0 {
             *v = 0.0;
@@ -177,7 +186,7 @@ fn make_psd(b: &mut [f64], d: usize, l: &mut [f64]) -> bool {
     if !changed {
         return false;
     }
-    let q = &eig.eigenvectors;
+    let q = eig.U();
     for i in 0..d {
         for j in 0..=i {
             let mut s = 0.0;

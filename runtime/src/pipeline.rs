@@ -146,29 +146,7 @@ impl Default for Options {
     }
 }
 
-/// What a front end hands the pipeline.
-pub struct Job {
-    /// The problem solved.
-    pub problem: Problem,
-    /// The model as written when [`Job::problem`] is a reformulation with
-    /// auxiliary controls appended after the model's: the answer is judged
-    /// against it (its objective, functionals and checks are the ones
-    /// reported), without the auxiliary controls.
-    pub judge: Option<Problem>,
-    /// The model maximises: its objective is `-J`.
-    pub maximize: bool,
-}
-
-impl Job {
-    /// A job solving `problem` as written (minimised `J`).
-    pub fn new(problem: Problem) -> Job {
-        Job {
-            problem,
-            judge: None,
-            maximize: false,
-        }
-    }
-}
+pub use tgx_problem::Job;
 
 /// How a solve ended, for the summary and the exit code.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

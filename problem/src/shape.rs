@@ -144,7 +144,7 @@ impl Shape {
                     .fold(f64::NEG_INFINITY, f64::max)
                     - 1.0
             }
-            Shape::Polygon { vertices } => crate::strategy::order::phi(
+            Shape::Polygon { vertices } => crate::plane::phi(
                 &Geometry::Polygon {
                     vertices: vertices.clone(),
                 },
@@ -311,7 +311,7 @@ fn product(a: Vec<Cell>, b: Vec<Cell>) -> Option<Vec<Cell>> {
 /// convex polygon's edges, either orientation; degenerate edges skipped.
 pub fn edges_outward(vertices: &[[f64; 2]]) -> Vec<([f64; 2], f64)> {
     let k = vertices.len();
-    let sign = crate::strategy::order::orientation(vertices);
+    let sign = crate::plane::orientation(vertices);
     let mut out = Vec::with_capacity(k);
     for i in 0..k {
         let (a, b) = (vertices[i], vertices[(i + 1) % k]);
@@ -483,7 +483,7 @@ mod tests {
                 let phi = s.phi(&p);
                 let in_cell = cs.iter().any(|c| c.contains(&p));
                 let in_poly = polys.iter().any(|v| {
-                    crate::strategy::order::phi(
+                    crate::plane::phi(
                         &Geometry::Polygon {
                             vertices: v.clone(),
                         },
