@@ -2,7 +2,7 @@
 """tgx-runtime vs CasADi + IPOPT (MUMPS) on the validation problems, side by side.
 
 Both sides solve the same transcription (bench/casadi_ocp.py mirrors
-runtime/src/problems and the runtime's collocation), on the same mesh, from the
+nlp/src/problems and the runtime's collocation), on the same mesh, from the
 same initial guess, with tolerance 1e-8. Wall times are the best of --repeat
 runs: for CasADi the IPOPT call alone (NLP construction excluded), for tgxc the
 whole `tgx_runtime::solve` (transcription, patterns and SQP included).
@@ -64,7 +64,7 @@ RUNS = [
 
 
 def rust(problem, scheme, n, glider_tf, repeat, algorithm="sqp"):
-    cmd = ["cargo", "run", "--release", "-q", "-p", "tgx-runtime", "--example", "bench_problems", "--",
+    cmd = ["cargo", "run", "--release", "-q", "-p", "tgx-nlp", "--example", "bench_problems", "--",
            "--json", "--problem", problem, "--scheme", scheme, "--n", str(n), "--glider-tf", str(glider_tf),
            "--repeat", str(repeat), "--algorithm", algorithm] + (["--verbose"] if algorithm == "sqp" else [])
     env = dict(os.environ)
@@ -121,7 +121,7 @@ def main():
     ap.add_argument("--algorithm", default="sqp", choices=["sqp", "ipm"],
                     help="runtime algorithm: sqp (default) or ipm (interior point)")
     a = ap.parse_args()
-    build = subprocess.run(["cargo", "build", "--release", "-q", "-p", "tgx-runtime", "--example", "bench_problems"],
+    build = subprocess.run(["cargo", "build", "--release", "-q", "-p", "tgx-nlp", "--example", "bench_problems"],
                            cwd=ROOT, env={**os.environ, "CARGO_TARGET_DIR": os.environ.get(
                                "CARGO_TARGET_DIR", os.path.join(ROOT, "target-rt"))})
     if build.returncode != 0:

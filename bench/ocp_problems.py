@@ -1,4 +1,4 @@
-"""The validation problems of runtime/src/problems, in CasADi.
+"""The validation problems of nlp/src/problems, in CasADi.
 
 Each problem mirrors its Rust twin exactly (same layout, bounds, constants and
 initial guess as a function of the normalised time tau in [0, 1]):

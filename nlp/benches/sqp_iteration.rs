@@ -21,8 +21,8 @@
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion};
-use tgx_runtime::problems::{Goddard, Validation};
-use tgx_runtime::{solve, Algorithm, Scheme};
+use tgx_nlp::problems::{Goddard, Validation};
+use tgx_nlp::{solve, Algorithm, Scheme};
 
 const NODES: [usize; 5] = [100, 300, 1000, 3000, 10_000];
 /// Sizes whose single measurement takes longer than this are measured once,
@@ -31,7 +31,7 @@ const CRITERION_MAX_SECONDS: f64 = 0.2;
 
 /// Wall time and QP iterations of a solve stopped after `max_iter`.
 fn timed_solve(
-    case: &tgx_runtime::problems::Case,
+    case: &tgx_nlp::problems::Case,
     alg: Algorithm,
     intervals: usize,
     max_iter: usize,
@@ -54,7 +54,7 @@ fn timed_solve(
 /// One SQP iteration's cost at `nodes` nodes (never negative) and the QP
 /// iterations of those 3 SQP iterations.
 fn one_iteration_qp(
-    case: &tgx_runtime::problems::Case,
+    case: &tgx_nlp::problems::Case,
     alg: Algorithm,
     nodes: usize,
 ) -> (Duration, usize) {
@@ -104,7 +104,7 @@ fn main() {
 /// Criterion group and least-squares slope of one iteration of `alg`.
 fn measure(
     c: &mut Criterion,
-    case: &tgx_runtime::problems::Case,
+    case: &tgx_nlp::problems::Case,
     alg: Algorithm,
     group: &str,
     inner: &str,

@@ -2,9 +2,9 @@
 //! validation problem, at points inside the bounds; and its patterns.
 
 use proptest::prelude::*;
-use tgx_runtime::ad::{check_continuous_fd, check_endpoint_fd, AdModel};
-use tgx_runtime::problems::{self, Case, DoubleIntegrator};
-use tgx_runtime::{endpoint_len, Model};
+use tgx_nlp::ad::{check_continuous_fd, check_endpoint_fd, AdModel};
+use tgx_nlp::problems::{self, Case, DoubleIntegrator};
+use tgx_nlp::{endpoint_len, Model};
 
 /// A point strictly inside `[lo, hi]` chosen by `s ∈ [0, 1)` (or near the
 /// finite end of a half-bounded interval, or around 1 for a free one).

@@ -3,12 +3,12 @@
 //! change them (issue 17: "the validation set's iteration counts stay as
 //! they are"). The whole sweep is `examples/nlp_fingerprint.rs`; its
 //! output at the time these were recorded is in
-//! `runtime/tests/fingerprints/sweep.txt` (the solves of the whole test
+//! `nlp/tests/fingerprints/sweep.txt` (the solves of the whole test
 //! suite: `test_solves.txt`). A deliberate change of an algorithm
 //! updates the table here.
 
-use tgx_runtime::problems;
-use tgx_runtime::{solve, Algorithm, LineSearch, Scheme, Status};
+use tgx_nlp::problems;
+use tgx_nlp::{solve, Algorithm, LineSearch, Scheme, Status};
 
 const TRAP: Scheme = Scheme::Trapezoidal;
 const HS: Scheme = Scheme::HermiteSimpson;

@@ -8,12 +8,12 @@ use clarabel::algebra::CscMatrix;
 
 /// A CSC pattern built from triplets; `slot[k]` is the position of triplet
 /// `k` in `nzval` (duplicates share a slot and are summed).
-pub(crate) struct Assembled {
+pub struct Assembled {
     pub mat: CscMatrix<f64>,
     pub slot: Vec<usize>,
 }
 
-pub(crate) fn assemble(m: usize, n: usize, rows: &[usize], cols: &[usize]) -> Assembled {
+pub fn assemble(m: usize, n: usize, rows: &[usize], cols: &[usize]) -> Assembled {
     debug_assert_eq!(rows.len(), cols.len());
     let nt = rows.len();
     // Triplets in (column, row) order by two stable counting sorts (rows,

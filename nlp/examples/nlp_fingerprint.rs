@@ -3,10 +3,10 @@
 //! reference mesh, Hermite–Simpson, LGR 3}; one line each with status,
 //! iterations, sub-iterations (QP iterations / factorisations) and the
 //! objective to 13 digits. Compare before and after a refactoring:
-//! `cargo run --release -p tgx-runtime --example nlp_fingerprint`.
+//! `cargo run --release -p tgx-nlp --example nlp_fingerprint`.
 
-use tgx_runtime::problems::{self, Validation};
-use tgx_runtime::{solve, Algorithm, LineSearch, Scheme};
+use tgx_nlp::problems::{self, Validation};
+use tgx_nlp::{solve, Algorithm, LineSearch, Scheme};
 
 fn main() {
     let mut cases = problems::all().expect("validation problems build");

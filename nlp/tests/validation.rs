@@ -19,8 +19,8 @@
 //! `FIXME(core)` (catalyst with HS, glider from the COPS guess);
 //! `notes/validation-status.md` has the current table.
 
-use tgx_runtime::problems::{self, Case, Expect, Validation};
-use tgx_runtime::{solve, Algorithm, Scheme, Solution, SolveOptions, Status};
+use tgx_nlp::problems::{self, Case, Expect, Validation};
+use tgx_nlp::{solve, Algorithm, Scheme, Solution, SolveOptions, Status};
 
 /// The case's options with the SQP (the library's default runs the
 /// interior point first; `tests/ipm.rs` validates that one).

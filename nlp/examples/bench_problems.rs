@@ -9,7 +9,7 @@
 //! ```
 //!
 //! `--algorithm ipm` (or `--ipm`) solves with the interior-point algorithm
-//! ([`tgx_runtime::Algorithm::InteriorPoint`]); the default is the SQP.
+//! ([`tgx_nlp::Algorithm::InteriorPoint`]); the default is the SQP.
 //!
 //! Without `--problem` every validation problem is solved with the given
 //! scheme (default trapezoidal) at its reference mesh (COPS N, else 100),
@@ -18,8 +18,8 @@
 
 use std::time::Instant;
 
-use tgx_runtime::problems::{self, Validation};
-use tgx_runtime::{solve, Scheme};
+use tgx_nlp::problems::{self, Validation};
+use tgx_nlp::{solve, Scheme};
 
 struct Args {
     json: bool,
@@ -32,7 +32,7 @@ struct Args {
     max_iter: Option<usize>,
     merit: bool,
     verbose: bool,
-    algorithm: tgx_runtime::Algorithm,
+    algorithm: tgx_nlp::Algorithm,
 }
 
 fn parse_scheme(s: &str) -> Option<Scheme> {
@@ -58,7 +58,7 @@ fn parse_args() -> Result<Args, String> {
         max_iter: None,
         merit: false,
         verbose: false,
-        algorithm: tgx_runtime::Algorithm::Sqp,
+        algorithm: tgx_nlp::Algorithm::Sqp,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -67,11 +67,11 @@ fn parse_args() -> Result<Args, String> {
             "--json" => a.json = true,
             "--verbose" => a.verbose = true,
             "--merit" => a.merit = true,
-            "--ipm" => a.algorithm = tgx_runtime::Algorithm::InteriorPoint,
+            "--ipm" => a.algorithm = tgx_nlp::Algorithm::InteriorPoint,
             "--algorithm" => {
                 a.algorithm = match value("--algorithm")?.as_str() {
-                    "sqp" => tgx_runtime::Algorithm::Sqp,
-                    "ipm" => tgx_runtime::Algorithm::InteriorPoint,
+                    "sqp" => tgx_nlp::Algorithm::Sqp,
+                    "ipm" => tgx_nlp::Algorithm::InteriorPoint,
                     other => return Err(format!("unknown algorithm `{other}` (sqp|ipm)")),
                 }
             }
@@ -152,7 +152,7 @@ fn main() {
         opts.verbose = args.verbose;
         opts.algorithm = args.algorithm;
         if args.merit {
-            opts.line_search = tgx_runtime::LineSearch::Merit;
+            opts.line_search = tgx_nlp::LineSearch::Merit;
         }
         if let Some(m) = args.max_iter {
             opts.max_iter = m;

@@ -7,8 +7,8 @@
 //! * The problem with an inconsistent first linearisation converges; the
 //!   infeasible problem must not end `Optimal`/`Acceptable`.
 
-use tgx_runtime::problems::{self, Case, Expect, Validation};
-use tgx_runtime::{solve, Algorithm, Scheme, Solution, SolveOptions, Status};
+use tgx_nlp::problems::{self, Case, Expect, Validation};
+use tgx_nlp::{solve, Algorithm, Scheme, Solution, SolveOptions, Status};
 
 fn case(name: &str) -> Case {
     match problems::by_name(name) {
