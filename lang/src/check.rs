@@ -7,7 +7,6 @@
 use crate::diag::Diagnostic;
 use crate::geom::{self, Inside, Relation, Shape};
 use crate::ir::*;
-use crate::lower::rebuild;
 use crate::span::Span;
 use tgx_sym::Node;
 
@@ -40,10 +39,10 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
             Connexion::Explicit(hs) if hs.iter().all(|h| h.params.is_empty()) => {
                 let nv = m.layout.nv() as u32;
                 let hs: Vec<ExprId> = hs.iter().map(|h| h.expr).collect();
-                rebuild(g, e, |_, n| match n {
+                g.substitute(&[e], |_, n| match n {
                     Node::Var(s) if *s >= nv => hs.get((*s - nv) as usize).copied(),
                     _ => None,
-                })
+                })[0]
             }
             _ => e,
         }
@@ -69,7 +68,7 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
         let mut poly_diags: Vec<Diagnostic> = Vec::new();
         let mut poly_more = 0usize;
         // one tape for every number the shape and window need
-        let mut outs = crate::lower::shape_exprs(&s.shape);
+        let mut outs = s.shape.exprs();
         if let Some((a, b)) = s.window {
             outs.extend([a, b]);
         }

@@ -406,6 +406,35 @@ pub enum SetShape {
     },
 }
 
+impl SetShape {
+    /// Every expression the shape holds (none for a reference or a table
+    /// polygon, whose expressions live elsewhere).
+    pub fn exprs(&self) -> Vec<ExprId> {
+        match self {
+            SetShape::Ball { center, radius } => center.iter().copied().chain([*radius]).collect(),
+            SetShape::Ellipse {
+                center,
+                axes,
+                angle,
+            } => center.iter().chain(axes).copied().chain(*angle).collect(),
+            SetShape::Box { lo, hi } => lo.iter().chain(hi).copied().collect(),
+            SetShape::Polygon { vertices } => {
+                vertices.iter().flat_map(|v| v.iter().copied()).collect()
+            }
+            SetShape::HalfSpace { normal, offset } => {
+                normal.iter().copied().chain([*offset]).collect()
+            }
+            SetShape::Implicit(gs) => gs.clone(),
+            SetShape::Union(a, b) | SetShape::Intersect(a, b) | SetShape::Minus(a, b) => {
+                let mut v = a.exprs();
+                v.extend(b.exprs());
+                v
+            }
+            SetShape::Ref { .. } | SetShape::PolygonTable { .. } => Vec::new(),
+        }
+    }
+}
+
 /// Kind of a vertex functional.
 #[derive(Clone, Debug, PartialEq)]
 pub enum FunctionalKind {

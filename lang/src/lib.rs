@@ -21,4 +21,5 @@ pub mod geom;
 pub mod ir;
 pub mod lower;
 pub mod sub;
+pub mod suggest;
 pub mod summary;

@@ -465,21 +465,6 @@ const ITEM_KEYWORDS: &[&str] = &[
     "city", "forbid", "minimize", "maximize",
 ];
 
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, &cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
 /// End of the previous token before `pos` (skipping whitespace only).
 fn prev_token_end(src: &str, pos: usize) -> usize {
     let before = &src[..pos.min(src.len())];
@@ -619,7 +604,7 @@ fn pest_error(src: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
     } else if at_top && word.chars().all(|c| c.is_alphanumeric() || c == '_') && !word.is_empty() {
         let best = ITEM_KEYWORDS
             .iter()
-            .map(|k| (edit_distance(&word, k), *k))
+            .map(|k| (crate::suggest::edit_distance(&word, k), *k))
             .min();
         if let Some((dist, k)) = best {
             if dist <= 2 && dist < word.len() {

@@ -2,7 +2,6 @@
 //! sparsity computed by `tgx-sym`.
 
 use crate::ir::*;
-use crate::lower::rebuild;
 use std::fmt::Write as _;
 use tgx_sym::Node;
 
@@ -89,10 +88,10 @@ pub fn summarize(m: &Model, inst: Option<&Instance>) -> Summary {
     };
     let subst = |g: &mut Graph, e: ExprId| -> ExprId {
         match &hs {
-            Some(hs) => rebuild(g, e, |_, n| match n {
+            Some(hs) => g.substitute(&[e], |_, n| match n {
                 Node::Var(s) if *s >= nv => hs.get((*s - nv) as usize).copied(),
                 _ => None,
-            }),
+            })[0],
             None => e,
         }
     };

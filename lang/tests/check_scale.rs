@@ -112,10 +112,10 @@ fn summary_sparsity_matches_whole_graph_derivatives() {
             _ => None,
         };
         let mut subst = |e: ExprId| match &hs {
-            Some(hs) => tgx_lang::lower::rebuild(&mut g, e, |_, n| match n {
+            Some(hs) => g.substitute(&[e], |_, n| match n {
                 Node::Var(s) if *s >= nv => hs.get((*s - nv) as usize).copied(),
                 _ => None,
-            }),
+            })[0],
             None => e,
         };
         let f: Vec<ExprId> = m.dynamics.iter().map(|k| subst(k.expr)).collect();

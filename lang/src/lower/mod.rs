@@ -250,38 +250,7 @@ fn err(
     Diagnostic::error(code, msg, span, label)
 }
 
-/// Levenshtein distance (for "did you mean").
-pub fn edit_distance(a: &str, b: &str) -> usize {
-    let a: Vec<char> = a.chars().collect();
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for i in 1..=a.len() {
-        cur[0] = i;
-        for j in 1..=b.len() {
-            let c = if a[i - 1] == b[j - 1] { 0 } else { 1 };
-            cur[j] = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + c);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
-
-/// The closest candidate within a distance of a third of the name's length
-/// (at least 1, at most 3).
-pub fn did_you_mean<'c>(
-    name: &str,
-    candidates: impl IntoIterator<Item = &'c str>,
-) -> Option<&'c str> {
-    let limit = (name.chars().count() / 3).clamp(1, 3);
-    candidates
-        .into_iter()
-        .filter(|c| *c != name)
-        .map(|c| (edit_distance(name, c), c))
-        .filter(|(d, _)| *d <= limit)
-        .min()
-        .map(|(_, c)| c)
-}
+pub use crate::suggest::{did_you_mean, edit_distance};
 
 /// States without dynamics reported one by one; the rest get one error.
 const MAX_MISSING_DYNAMICS: usize = 20;
@@ -483,35 +452,6 @@ fn substitute_loop(p: &ParamRef, index: Option<LoopId>, member: IndexTerm) -> Pa
     }
 }
 
-/// Rebuilds the expression `root` with leaves replaced by `leaf(id, node)`
-/// where it returns `Some`. Iterative over the reachable nodes.
-pub fn rebuild(
-    g: &mut Graph,
-    root: ExprId,
-    leaf: impl Fn(ExprId, &Node) -> Option<ExprId>,
-) -> ExprId {
-    let order = crate::sub::reachable(g, &[root]);
-    let mut map: HashMap<ExprId, ExprId, crate::sub::FxBuild> =
-        HashMap::with_capacity_and_hasher(order.len(), Default::default());
-    for id in order {
-        let node = *g.node(id);
-        let new = match node {
-            Node::Const(_) | Node::Var(_) | Node::Param(_) => leaf(id, &node).unwrap_or(id),
-            Node::Unary(op, a) => {
-                let a2 = map.get(&a).copied().unwrap_or(a);
-                g.apply(op, &[a2]).unwrap_or(id)
-            }
-            Node::Binary(op, a, b) => {
-                let a2 = map.get(&a).copied().unwrap_or(a);
-                let b2 = map.get(&b).copied().unwrap_or(b);
-                g.apply(op, &[a2, b2]).unwrap_or(id)
-            }
-        };
-        map.insert(id, new);
-    }
-    map.get(&root).copied().unwrap_or(root)
-}
-
 fn contains_table(s: &SetShape) -> bool {
     match s {
         SetShape::PolygonTable { .. } => true,
@@ -519,27 +459,5 @@ fn contains_table(s: &SetShape) -> bool {
             contains_table(a) || contains_table(b)
         }
         _ => false,
-    }
-}
-
-/// Every expression a shape holds.
-pub fn shape_exprs(s: &SetShape) -> Vec<ExprId> {
-    match s {
-        SetShape::Ball { center, radius } => center.iter().copied().chain([*radius]).collect(),
-        SetShape::Ellipse {
-            center,
-            axes,
-            angle,
-        } => center.iter().chain(axes).copied().chain(*angle).collect(),
-        SetShape::Box { lo, hi } => lo.iter().chain(hi).copied().collect(),
-        SetShape::Polygon { vertices } => vertices.iter().flat_map(|v| v.iter().copied()).collect(),
-        SetShape::HalfSpace { normal, offset } => normal.iter().copied().chain([*offset]).collect(),
-        SetShape::Implicit(gs) => gs.clone(),
-        SetShape::Union(a, b) | SetShape::Intersect(a, b) | SetShape::Minus(a, b) => {
-            let mut v = shape_exprs(a);
-            v.extend(shape_exprs(b));
-            v
-        }
-        SetShape::Ref { .. } | SetShape::PolygonTable { .. } => Vec::new(),
     }
 }

@@ -90,7 +90,8 @@ impl Lowerer<'_> {
         }
         let tslot = self.layout.time();
         let moving = match &shape {
-            Some(s) => shape_exprs(s)
+            Some(s) => s
+                .exprs()
                 .iter()
                 .any(|e| crate::sub::var_deps(&self.g, &[*e]).contains(&tslot)),
             None => false,
@@ -813,10 +814,10 @@ impl Lowerer<'_> {
                     let q = substitute_loop(p, index, *member);
                     map_params.push(kb.param(&mut self.g, q));
                 }
-                rebuild(&mut self.g, phi, |_, n| match n {
+                self.g.substitute(&[phi], |_, n| match n {
                     Node::Param(k) => map_params.get(*k as usize).copied(),
                     _ => None,
-                })
+                })[0]
             }
         }
     }
