@@ -7,6 +7,12 @@
 //! without a verified answer (a known gap, stated in the README); even
 //! there, a verified answer must lie within the tolerance, and no answer
 //! may be verified below the optimum (a discretisation exploited).
+//! A line `// hamiltonian: V dev D` (anywhere in the header) states the
+//! Hamiltonian's value (`V` a number, or `constant` when it is not known
+//! in closed form) and the largest relative deviation `D` of the
+//! `"costates"` section (`docs/SOLUTION_FORMAT.md`) on a verified answer;
+//! a number `V` must also be the mean to within `D · max(|V|, scale)`
+//! (`scale`: the size of the Hamiltonian's terms).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -43,6 +49,58 @@ fn expectation(model: &Path) -> (f64, f64, Vec<String>) {
     (v, r, gaps)
 }
 
+/// The `// hamiltonian: V dev D` line: `(Some(V) or None, D)`.
+fn hamiltonian_expectation(model: &Path) -> Option<(Option<f64>, f64)> {
+    let text = std::fs::read_to_string(model).expect("model");
+    let line = text
+        .lines()
+        .take_while(|l| l.starts_with("//"))
+        .find_map(|l| l.strip_prefix("// hamiltonian: "))?;
+    let words: Vec<&str> = line.split_whitespace().collect();
+    match words[..] {
+        [v, "dev", d, ..] => Some((v.parse().ok(), d.parse().expect("deviation"))),
+        _ => panic!("{}: `// hamiltonian: V dev D`", model.display()),
+    }
+}
+
+/// What is wrong with the `"costates"` section against the expectation
+/// (`None`: nothing), and the figures for the log.
+fn hamiltonian_failure(
+    v: &serde_json::Value,
+    want: Option<(Option<f64>, f64)>,
+) -> (Option<String>, String) {
+    let h = &v["costates"]["hamiltonian"];
+    let (mean, rel) = (h["mean"].as_f64(), h["relative_deviation"].as_f64());
+    let figures = format!(
+        "H mean {:?}, relative deviation {:?}, expected {} {}",
+        mean, rel, h["expected_kind"], h["expected"]
+    );
+    let Some((value, dev)) = want else {
+        return (None, figures);
+    };
+    let (Some(mean), Some(rel)) = (mean, rel) else {
+        return (Some(format!("no Hamiltonian: {}", h["error"])), figures);
+    };
+    if rel > dev {
+        return (
+            Some(format!("relative deviation {rel:.2e} > {dev:e}")),
+            figures,
+        );
+    }
+    if let Some(x) = value {
+        let scale = h["scale"].as_f64().unwrap_or(0.0);
+        if (mean - x).abs() > dev * x.abs().max(scale) {
+            return (Some(format!("mean {mean} is not {x}")), figures);
+        }
+        if let Some(e) = h["expected"].as_f64() {
+            if (e - x).abs() > 1e-9 * x.abs().max(1.0) {
+                return (Some(format!("expected {e}, the file says {x}")), figures);
+            }
+        }
+    }
+    (None, figures)
+}
+
 #[test]
 fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
     let dir = root().join("tests/models/ocp");
@@ -56,6 +114,7 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
     let mut failures = Vec::new();
     for model in &models {
         let (optimum, rel, gaps) = expectation(model);
+        let hamiltonian = hamiltonian_expectation(model);
         let maximize = std::fs::read_to_string(model)
             .unwrap_or_default()
             .lines()
@@ -93,7 +152,8 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
                 v["status"],
                 v["verified"]
             );
-            eprintln!("{line}");
+            let (h_fail, h_figures) = hamiltonian_failure(&v, hamiltonian);
+            eprintln!("{line}; {h_figures}");
             // The default scheme of these (direct-strategy) models is trapezoidal.
             let gap = gaps.iter().any(|g| g == scheme.unwrap_or("trapezoidal"));
             let verified = v["verified"] == true;
@@ -113,6 +173,11 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
             };
             if !ok || below {
                 failures.push(format!("{line}\n{}", String::from_utf8_lossy(&o.stderr)));
+            }
+            // The Hamiltonian of a verified answer (information only for
+            // the exit code; asserted here).
+            if let (true, Some(why)) = (verified, h_fail) {
+                failures.push(format!("{line}: hamiltonian: {why} ({h_figures})"));
             }
             let _ = std::fs::remove_dir_all(&out);
         }

@@ -58,6 +58,7 @@
 //! a non-finite value (the error names the function, phase, node and variable).
 
 pub mod ad;
+pub mod costate;
 pub mod discrete;
 pub mod kernel_ad;
 pub mod model;

@@ -34,8 +34,9 @@
 //!   "checks": [{"name": "dynamics (…)", "value": 1e-12, "lo": 0.0, "hi": 0.001, "holds": true}],
 //!   "trajectory": {"t": [...], "states": {"x1": [...]}, "controls": {"w1": [...]},
 //!                  "labels": {"l1": [...]}},
-//!   "discrete": {...}               // the exact discrete solution (crate::discrete),
+//!   "discrete": {...},              // the exact discrete solution (crate::discrete),
 //!                                   // every key: docs/SOLUTION_FORMAT.md
+//!   "costates": {...}               // costate estimates, Hamiltonian (crate::costate)
 //! }
 //! ```
 //!
@@ -724,6 +725,10 @@ fn json_from_samples(
     doc.insert(
         "discrete".into(),
         crate::discrete::section_or_error(problem, solution),
+    );
+    doc.insert(
+        "costates".into(),
+        crate::costate::section(problem, solution),
     );
     Ok(Value::Object(doc))
 }

@@ -633,6 +633,9 @@ pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
             j.report.objective
         ));
     }
+    // Informational: the Hamiltonian from the costate estimates (never
+    // part of the verdict).
+    out.push(crate::costate::summary_line(r.problem(job), r.solution()));
     let names = r.order_names(job);
     if !names.is_empty() {
         out.push(format!("order: {}", names.join(" -> ")));
