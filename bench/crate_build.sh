@@ -7,15 +7,16 @@
 #      clarabel, plotters), cold, `--release` as its main.rs says to run it;
 #   3. the binary again after the model is edited and the crate rewritten
 #      (`tgxc build --force`), warm, `--release`.
-# Usage: bench/crate_build.sh [MODEL.tgx]   (default examples/fast_tsp_dwell.tgx)
+# Usage: [TGXC=...] bench/crate_build.sh [MODEL.tgx]   (default examples/fast_tsp_dwell.tgx)
 # Prints one line per build; run on an idle machine (`nproc` cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 model=${1:-examples/fast_tsp_dwell.tgx}
 work=$(mktemp -d /tmp/tgx-crate-build.XXXXXX)
 trap 'rm -rf "$work"' EXIT
-cargo build --release -q -p tgxc
-tgxc=target/release/tgxc
+# TGXC=path/to/tgxc skips building the release CLI.
+if [ -z "${TGXC:-}" ]; then cargo build --release -q -p tgxc; fi
+tgxc=${TGXC:-target/release/tgxc}
 "$tgxc" build "$model" -o "$work/crate" >/dev/null
 secs() { local t0=$(date +%s.%N); "$@" >/dev/null 2>&1; echo "$(date +%s.%N) - $t0" | bc; }
 cd "$work/crate"

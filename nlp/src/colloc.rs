@@ -59,7 +59,7 @@ fn legendre(n: usize, x: f64) -> (f64, f64) {
 }
 
 /// LGR points on `[-1, 1)` (the first is −1) and their quadrature weights.
-pub(crate) fn lgr(k: usize) -> (Vec<f64>, Vec<f64>) {
+pub fn lgr(k: usize) -> (Vec<f64>, Vec<f64>) {
     let kf = k as f64;
     let mut r = vec![-1.0; k];
     for (j, rj) in r.iter_mut().enumerate().skip(1) {
@@ -108,7 +108,7 @@ fn bary(s: &[f64]) -> Vec<f64> {
 
 /// Differentiation matrix rows `D[j][l] = L_l'(s_j)` for the first `rows`
 /// support points.
-pub(crate) fn diff_matrix(s: &[f64], rows: usize) -> Vec<Vec<f64>> {
+pub fn diff_matrix(s: &[f64], rows: usize) -> Vec<Vec<f64>> {
     let w = bary(s);
     (0..rows)
         .map(|j| {

@@ -63,7 +63,7 @@ pub mod ad;
 pub mod problems;
 pub mod sparse;
 
-mod colloc;
+pub mod colloc;
 mod ipm;
 mod kkt;
 mod nlp;

@@ -11,7 +11,7 @@
 //!   `tgraph::Problem` into a [`Model`] ([`strategy`]: direct smoothing,
 //!   sequenced phases, order and tour search, guesses, mesh refinement),
 //!   the exact verifier ([`verify`]), the one solve pipeline every front
-//!   door calls ([`pipeline`]), the exact discrete solution ([`discrete`])
+//!   door calls ([`pipeline`]), the exact discrete solution ([`discrete`]), costates and the Hamiltonian ([`costate`])
 //!   and the output files ([`output`]).
 //!
 //! Both crates below are re-exported here under the paths they always had
@@ -19,6 +19,7 @@
 //! this one crate. Never depends on the compiler crates (`tgx-lang`,
 //! `tgx-codegen`).
 
+pub mod costate;
 pub mod discrete;
 pub mod kernel_ad;
 pub mod output;
