@@ -243,7 +243,13 @@ pub fn run(a: &Args) -> ExitCode {
     if let Some(pb) = &progress {
         pb.finish_and_clear();
     }
-    ExitCode::from(pipeline::finish(&job, result, Path::new(a.out), a.quiet))
+    ExitCode::from(pipeline::finish(
+        &job,
+        result,
+        Path::new(a.out),
+        a.quiet,
+        a.log,
+    ))
 }
 
 /// City members `(family, member)` named in `names` (`C[3],C[1],A`).

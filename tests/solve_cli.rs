@@ -257,3 +257,50 @@ fn a_clockwise_polygon_from_data_warns_and_is_visited() {
     let tf = s["objective"].as_f64().unwrap();
     assert!((tf - 17.0).abs() < 2e-3, "tf = {tf}");
 }
+
+#[test]
+fn solution_json_and_the_log_say_where_the_time_went() {
+    let out = tmp("timings");
+    let dir = root().join("tests/models/solve");
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(dir.join("dwell.tgx"))
+        .arg("--data")
+        .arg(dir.join("two.json"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--log")
+        .output()
+        .expect("run tgxc");
+    assert_eq!(o.status.code(), Some(0));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("time: "))
+        .unwrap_or_else(|| panic!("no time line in {stdout}"));
+    for w in ["orders ", "guess ", "nlp ", "verify ", "write ", "other "] {
+        assert!(line.contains(w), "{w} missing: {line}");
+    }
+    let text = std::fs::read_to_string(out.join("solution.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["strategy"], "sequenced");
+    let solver = &v["solver"];
+    let t = solver["timings"].as_object().expect("solver.timings");
+    let mut sum = 0.0;
+    for (k, e) in t {
+        let s = e["seconds"].as_f64().unwrap_or(-1.0);
+        assert!(s >= 0.0, "{k}: {e}");
+        assert!(e["count"].as_u64().is_some_and(|n| n >= 1), "{k}: {e}");
+        sum += s;
+    }
+    for k in ["presolve", "orders", "guess", "nlp", "verify"] {
+        assert!(t.contains_key(k), "no {k} in timings {:?}", t.keys());
+    }
+    assert!(!t.contains_key("write") && !t.contains_key("improve"));
+    let stages = solver["stages"].as_array().unwrap().len() as u64;
+    let solves = |k: &str| t.get(k).and_then(|e| e["count"].as_u64()).unwrap_or(0);
+    assert_eq!(solves("nlp") + solves("repair"), stages);
+    let wall = solver["wall_s"].as_f64().unwrap();
+    assert!(sum <= wall + 1e-9, "timings sum {sum} > wall {wall}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -30,7 +30,9 @@
 //!              "residuals": {"primal": 1e-10, "dual": 1e-9, "compl": 1e-10},
 //!              "stages": [{"width": 0.5, "status": "optimal", "iterations": 12,
 //!                          "objective": 4.1, "exact_objective": 4.0,
-//!                          "verified": false, "wall_s": 0.03}]},
+//!                          "verified": false, "wall_s": 0.03}],
+//!              "timings": {"orders": {"seconds": 0.01, "count": 1},
+//!                          "nlp": {"seconds": 0.09, "count": 1}, …}},
 //!   "checks": [{"name": "dynamics (…)", "value": 1e-12, "lo": 0.0, "hi": 0.001, "holds": true}],
 //!   "trajectory": {"t": [...], "states": {"x1": [...]}, "controls": {"w1": [...]},
 //!                  "labels": {"l1": [...]}},
@@ -106,6 +108,8 @@ pub struct RunInfo<'a> {
     pub message: Option<String>,
     /// The model maximises: `objective` is written as `-J`.
     pub maximize: bool,
+    /// Where the solve's time went (`solver.timings`).
+    pub timings: crate::strategy::Timings,
 }
 
 /// Paths of the files [`write_all`] wrote.
@@ -649,6 +653,16 @@ fn json_from_samples(
             })
         })
         .collect();
+    let timings: Map<String, Value> = info
+        .timings
+        .iter()
+        .map(|(p, d, n)| {
+            (
+                p.name().to_string(),
+                json!({"seconds": num(d.as_secs_f64()), "count": n}),
+            )
+        })
+        .collect();
     let checks: Vec<Value> = report
         .checks
         .iter()
@@ -718,6 +732,7 @@ fn json_from_samples(
             "wall_s": num(info.wall_s),
             "residuals": {"primal": num(r.primal), "dual": num(r.dual), "compl": num(r.compl)},
             "stages": stages,
+            "timings": timings,
         }),
     );
     doc.insert("checks".into(), Value::Array(checks));
@@ -1107,14 +1122,23 @@ mod tests {
         let r = report(&p, &s);
         assert!(r.verified, "{:?}", r.failures().collect::<Vec<_>>());
         let st = stages();
+        let mut timings = crate::strategy::Timings::default();
+        timings.add(crate::strategy::Phase::Nlp, Duration::from_millis(20));
         let info = RunInfo {
             strategy: "direct",
             wall_s: 0.25,
             iterations: 17,
             stages: &st,
+            timings,
             ..RunInfo::default()
         };
         let j = solution_json(&p, &s, &r, &info, 10).unwrap();
+        assert_eq!(
+            j["solver"]["timings"]["nlp"]["seconds"].as_f64(),
+            Some(0.02)
+        );
+        assert_eq!(j["solver"]["timings"]["nlp"]["count"], 1);
+        assert!(j["solver"]["timings"].get("verify").is_none());
         assert_eq!(j["status"], "optimal");
         assert_eq!(j["verified"], true);
         assert_eq!(j["message"], Value::Null);

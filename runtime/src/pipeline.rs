@@ -37,7 +37,9 @@ use crate::output::{failure_summary, status_str, write_all, OutputError, RunInfo
 use crate::strategy::guess::infer_hints;
 use crate::strategy::moves::{improve_order, MoveLog};
 use crate::strategy::sequenced::{solve_sequenced, SequencedOptions};
-use crate::strategy::{polish_direct, solve_direct_seeded, DirectOptions, Outcome, StrategyError};
+use crate::strategy::{
+    polish_direct, solve_direct_seeded, DirectOptions, Outcome, Phase, StrategyError, Timings,
+};
 use crate::tgraph::Problem;
 use crate::verify::{verify, SolutionTrajectory, Tolerances};
 use crate::{Algorithm, LineSearch, Scheme, Solution, Status};
@@ -254,6 +256,10 @@ pub struct Report {
     pub moves: Option<(MoveLog, Duration)>,
     pub polish: Option<Polish>,
     pub wall: Duration,
+    /// Where [`Report::wall`] went: presolve, the strategy's phases (of
+    /// the first solve; `--improve` and `--polish` are one phase each),
+    /// the judgement.
+    pub timings: Timings,
     pub verdict: Verdict,
     /// Why the answer is not a converged, verified one (`None` when it is).
     pub message: Option<String>,
@@ -335,6 +341,15 @@ impl Report {
         )
     }
 
+    /// The `--log` line of where the time went: [`Report::timings`] plus
+    /// `write` (the time the files took), against the wall time with the
+    /// files written; the unmeasured rest is `other`.
+    pub fn time_line(&self, write: Duration) -> String {
+        let mut t = self.timings;
+        t.add(Phase::Write, write);
+        t.line(self.wall + write)
+    }
+
     /// Writes `solution.json`, `trajectory.csv` and `route.svg` into `dir`.
     pub fn write(&self, job: &Job, dir: &std::path::Path) -> Result<Written, OutputError> {
         let info = RunInfo {
@@ -345,6 +360,7 @@ impl Report {
             stages: &self.outcome.stages,
             message: self.message.clone(),
             maximize: job.maximize,
+            timings: self.timings,
         };
         write_all(
             dir,
@@ -379,6 +395,7 @@ fn diverging(sol: &Solution, objective: f64) -> bool {
 pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
     let problem = &job.problem;
     let start = Instant::now();
+    let mut timings = Timings::default();
     let hints = infer_hints(problem).ok();
     if let Some(h) = &hints {
         if let Some(why) = presolve(problem, h) {
@@ -391,6 +408,7 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
         Some(d) => matches!(crate::strategy::space::infer(problem, d), Ok(Some(_))),
         None => hints.as_ref().is_some_and(|h| h.position.is_some()),
     };
+    timings.since(Phase::Presolve, start);
     let strategy = match opts.strategy {
         Strategy::Auto if has_geometry => Strategy::Sequenced,
         Strategy::Auto => Strategy::Direct,
@@ -415,14 +433,19 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
             o.solve.line_search = opts.line_search;
             o.solve.algorithm = opts.algorithm;
             let mut r = solve_sequenced(problem, &o)?;
+            timings.merge(&r.outcome.timings);
             if let Some(budget) = opts.improve.filter(|b| !b.is_zero()) {
+                let t = Instant::now();
                 let (better, log) = improve_order(problem, &o, r, budget)?;
+                timings.since(Phase::Improve, t);
                 moves = Some((log, budget));
                 r = better;
             }
             let mut out = r.outcome;
             if opts.polish && out.report.verified {
+                let t = Instant::now();
                 let (o, p) = polish_answer(problem, out, opts);
+                timings.since(Phase::Polish, t);
                 out = o;
                 polish = Some(p);
             }
@@ -430,11 +453,14 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
         }
         Strategy::Direct => {
             let o = direct_options(opts, opts.scheme.unwrap_or(Scheme::Trapezoidal));
-            solve_direct_seeded(problem, &o, opts.step, DIRECT_SPEED_FRACTION)?
+            let r = solve_direct_seeded(problem, &o, opts.step, DIRECT_SPEED_FRACTION)?;
+            timings.merge(&r.0.timings);
+            r
         }
     };
     let judged = match &job.judge {
         Some(orig) => {
+            let t = Instant::now();
             let solution = strip_controls(&outcome.solution, orig.nu());
             let report = verify(
                 orig,
@@ -442,8 +468,12 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
                     solution: &solution,
                 },
                 &opts.verify,
-            )?;
-            Some(Judged { solution, report })
+            );
+            timings.since(Phase::Judge, t);
+            Some(Judged {
+                solution,
+                report: report?,
+            })
         }
         None => None,
     };
@@ -455,6 +485,7 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
         moves,
         polish,
         wall: start.elapsed(),
+        timings,
         verdict: Verdict::NotVerified,
         message: None,
     };

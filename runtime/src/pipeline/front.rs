@@ -49,10 +49,11 @@ pub fn progress_lines(every: Duration, sink: impl Fn(String) + Send + Sync + 'st
 }
 
 /// Writes the solution files of `result` into `out`, prints the summary
-/// (standard output; unless `quiet`) and the reason an answer is not a
-/// converged, verified one (standard error); returns the exit code (the
+/// (standard output; unless `quiet`; with `log` also the line of where
+/// the time went, [`Report::time_line`]) and the reason an answer is not
+/// a converged, verified one (standard error); returns the exit code (the
 /// table of [`super`]).
-pub fn finish(job: &Job, result: Result<Report, Error>, out: &Path, quiet: bool) -> u8 {
+pub fn finish(job: &Job, result: Result<Report, Error>, out: &Path, quiet: bool, log: bool) -> u8 {
     let r = match result {
         Ok(r) => r,
         Err(e) => {
@@ -60,14 +61,19 @@ pub fn finish(job: &Job, result: Result<Report, Error>, out: &Path, quiet: bool)
             return e.exit_code();
         }
     };
+    let t = Instant::now();
     if let Err(e) = r.write(job, out) {
         eprint(format!("error: cannot write the solution: {e}"));
         return 1;
     }
+    let write = t.elapsed();
     if !quiet {
         println!("{}", r.summary(job));
         for l in detail_lines(job, &r) {
             println!("{l}");
+        }
+        if log {
+            println!("{}", r.time_line(write));
         }
         println!(
             "wrote {}/solution.json, trajectory.csv, route.svg",
@@ -218,7 +224,7 @@ pub fn binary_run(
         }
     };
     let r = solve(&job, &a.opts);
-    finish(&job, r, Path::new(&a.out), a.quiet)
+    finish(&job, r, Path::new(&a.out), a.quiet, a.opts.verbose)
 }
 
 #[cfg(test)]
@@ -265,5 +271,55 @@ mod tests {
         });
         (p.0)(&it(0, 1.0));
         assert_eq!(*quiet.lock().expect("lock"), 0);
+    }
+
+    #[test]
+    fn a_sequenced_solve_says_where_its_time_went() {
+        use crate::strategy::Phase;
+        let job = Job::new(crate::strategy::tests::one_city());
+        let opts = Options {
+            step: 0.1,
+            ..Options::default()
+        };
+        let t = Instant::now();
+        let r = solve(&job, &opts).expect("solved");
+        let outside = t.elapsed();
+        assert!(r.verification().verified);
+        let tm = r.timings;
+        for p in [
+            Phase::Presolve,
+            Phase::Orders,
+            Phase::Guess,
+            Phase::Nlp,
+            Phase::Verify,
+        ] {
+            assert!(tm.get(p).1 >= 1, "{p:?} never ran: {tm:?}");
+        }
+        // One NLP stage per entry of `stages` (no repair was needed).
+        assert_eq!(
+            tm.get(Phase::Nlp).1 + tm.get(Phase::Repair).1,
+            r.outcome.stages.len()
+        );
+        assert_eq!(
+            tm.get(Phase::Verify).1,
+            r.outcome.stages.len() + tm.get(Phase::Fallback).1
+        );
+        assert!(tm.get(Phase::Nlp).0 + tm.get(Phase::Fallback).0 >= r.outcome.stages[0].wall);
+        assert!(tm.total() <= r.wall, "{:?} > {:?}", tm.total(), r.wall);
+        assert!(r.wall <= outside);
+        let line = r.time_line(Duration::from_millis(1));
+        assert!(line.starts_with("time: "), "{line}");
+        for w in [
+            "presolve ",
+            "orders ",
+            "guess ",
+            "nlp ",
+            "verify ",
+            "write ",
+            "other ",
+        ] {
+            assert!(line.contains(w), "{w} missing: {line}");
+        }
+        assert!(!line.contains("improve"), "{line}");
     }
 }

@@ -440,6 +440,8 @@ pub struct Seed {
     /// Per visited member, in order: the cell of its shape the visit uses
     /// ([`crate::shape::cells`]; 0 for a convex primitive).
     pub cells: Vec<usize>,
+    /// Time of the leg costs, the order search and the guess.
+    pub timings: super::Timings,
 }
 
 /// Fraction of the way from a close-enough waypoint toward the city's
@@ -690,7 +692,10 @@ pub fn seed_with_order(
     speed_fraction: f64,
     order: Option<&[(usize, usize)]>,
 ) -> Option<Seed> {
+    use super::Phase;
     let pos = hints.position?;
+    let mut timings = super::Timings::default();
+    let clock = std::time::Instant::now();
     let Plane {
         cities,
         city_geo,
@@ -704,6 +709,7 @@ pub fn seed_with_order(
     let n = cities.len();
     let sur = Surrogate::new(points, &obstacles);
     let inst = Instance::with_obstacles(start, end, city_geo, obstacles, Some(&sur));
+    let clock = timings.since(Phase::Surrogate, clock);
     let (score, required) = member_scores(problem, hints, &cities);
     let max_speed = hints.max_speed.unwrap_or(1.0);
     // Orienteering: optional members with a reward and a travel budget.
@@ -785,6 +791,7 @@ pub fn seed_with_order(
         _ => tr,
     };
     let (inst, tr) = settle_cells(inst, tr, &choices, &mut chosen);
+    let clock = timings.since(Phase::Orders, clock);
     let mut frac = INSET;
     let (inset, legs, length) = loop {
         // Bare visits (no dwell time) only need to be strictly inside:
@@ -1044,6 +1051,10 @@ pub fn seed_with_order(
         guess,
         cells: tr.order.iter().map(|&c| chosen[c]).collect(),
         waypoints: tr.waypoints,
+        timings: {
+            timings.since(Phase::Guess, clock);
+            timings
+        },
     })
 }
 

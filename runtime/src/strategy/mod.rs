@@ -20,6 +20,7 @@ mod rows;
 pub mod sequenced;
 pub mod space;
 pub mod timed;
+pub mod timings;
 pub mod tour;
 
 use std::time::Duration;
@@ -29,6 +30,7 @@ use crate::tgraph::{FunctionalKind, Problem};
 use crate::verify::{verify, Report, SolutionTrajectory, Tolerances};
 use crate::{solve, Algorithm, Guess, Scheme, Solution, SolveError, SolveOptions, Status};
 pub use direct::{DirectModel, Unsupported};
+pub use timings::{Phase, Timings};
 
 /// Default [`DirectOptions::mesh_tol`]: the relative ODE defect per mesh
 /// interval (GPOPS-II's default accuracy is 1e-6 as well).
@@ -100,6 +102,8 @@ pub struct Outcome {
     pub solution: Solution,
     pub report: Report,
     pub stages: Vec<Stage>,
+    /// Where the strategy's time went ([`Timings`]).
+    pub timings: Timings,
 }
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -114,16 +118,20 @@ pub enum StrategyError {
 
 /// One stage of a strategy: solve `model`, verify the solution exactly
 /// against `problem`, and summarise both (`width` is the smoothing width,
-/// 0 for unsmoothed models).
+/// 0 for unsmoothed models). The first solve's time goes to `timings` as
+/// `phase`, an SQP second opinion's as [`Phase::Fallback`], the
+/// verifications' as [`Phase::Verify`].
 pub(crate) fn solve_stage(
     problem: &Problem,
     model: &dyn crate::Model,
     so: &SolveOptions,
     tol: &Tolerances,
     width: f64,
+    timings: &mut Timings,
+    phase: Phase,
 ) -> Result<(Solution, Report, Stage), StrategyError> {
     if so.algorithm != Algorithm::Auto {
-        return judged_solve(problem, model, so, tol, width);
+        return judged_solve(problem, model, so, tol, width, timings, phase);
     }
     // Interior point first; the SQP from the same start when its answer
     // did not converge or fails the exact verification.
@@ -131,7 +139,7 @@ pub(crate) fn solve_stage(
         algorithm: Algorithm::InteriorPoint,
         ..so.clone()
     };
-    let first = judged_solve(problem, model, &first_opts, tol, width);
+    let first = judged_solve(problem, model, &first_opts, tol, width, timings, phase);
     let good = |r: &(Solution, Report, Stage)| {
         r.2.verified && matches!(r.0.status, Status::Optimal | Status::Acceptable)
     };
@@ -165,7 +173,15 @@ pub(crate) fn solve_stage(
             "interior point did not give a verified converged answer; SQP from the same start"
         );
     }
-    let second = judged_solve(problem, model, &sqp_opts, tol, width);
+    let second = judged_solve(
+        problem,
+        model,
+        &sqp_opts,
+        tol,
+        width,
+        timings,
+        Phase::Fallback,
+    );
     match (first, second) {
         (Ok(a), Ok(b)) => {
             // Verified beats unverified, then converged beats not; between
@@ -230,34 +246,41 @@ fn only_shallow_cuts(report: &Report) -> bool {
     any
 }
 
-/// [`solve_stage`] with one algorithm: solve, then verify.
+/// [`solve_stage`] with one algorithm: solve (timed as `phase`), then
+/// verify (timed as [`Phase::Verify`]).
 fn judged_solve(
     problem: &Problem,
     model: &dyn crate::Model,
     so: &SolveOptions,
     tol: &Tolerances,
     width: f64,
+    timings: &mut Timings,
+    phase: Phase,
 ) -> Result<(Solution, Report, Stage), StrategyError> {
-    let sol = solve(model, so)?;
+    let t = std::time::Instant::now();
+    let sol = solve(model, so);
+    let t = timings.since(phase, t);
+    let sol = sol?;
     // A trajectory the verifier cannot evaluate (a domain error or a
     // non-finite value somewhere between the nodes) is an unverified
     // answer with the reason, not a lost solve.
-    let report =
-        verify(problem, &SolutionTrajectory { solution: &sol }, tol).unwrap_or_else(|e| Report {
-            objective: f64::NAN,
-            functionals: vec![f64::NAN; problem.functionals.len()],
-            integrals: vec![f64::NAN; problem.integrals.len()],
-            visits: Vec::new(),
-            checks: vec![crate::verify::Check {
-                kind: crate::verify::CheckKind::Evaluation,
-                name: format!("the trajectory can be evaluated ({e})"),
-                value: f64::NAN,
-                lo: 0.0,
-                hi: 0.0,
-                holds: false,
-            }],
-            verified: false,
-        });
+    let report = verify(problem, &SolutionTrajectory { solution: &sol }, tol);
+    timings.since(Phase::Verify, t);
+    let report = report.unwrap_or_else(|e| Report {
+        objective: f64::NAN,
+        functionals: vec![f64::NAN; problem.functionals.len()],
+        integrals: vec![f64::NAN; problem.integrals.len()],
+        visits: Vec::new(),
+        checks: vec![crate::verify::Check {
+            kind: crate::verify::CheckKind::Evaluation,
+            name: format!("the trajectory can be evaluated ({e})"),
+            value: f64::NAN,
+            lo: 0.0,
+            hi: 0.0,
+            holds: false,
+        }],
+        verified: false,
+    });
     let stage = Stage {
         width,
         status: sol.status,
@@ -287,6 +310,7 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
         return solve_direct_refined(problem, opts);
     }
     let start = std::time::Instant::now();
+    let mut timings = Timings::default();
     let mut stages = Vec::new();
     let mut shift = vec![0.0; problem.functionals.len()];
     let mut history: Vec<Option<(f64, f64)>> = vec![None; shift.len()];
@@ -312,7 +336,20 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
             so.times_guess = None;
             so.statics_guess = None;
         }
-        let (sol, report, stage) = solve_stage(problem, &model, &so, &opts.verify, width)?;
+        let phase = if correcting {
+            Phase::Repair
+        } else {
+            Phase::Nlp
+        };
+        let (sol, report, stage) = solve_stage(
+            problem,
+            &model,
+            &so,
+            &opts.verify,
+            width,
+            &mut timings,
+            phase,
+        )?;
         stages.push(stage);
         let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
         let done = correcting && report.verified;
@@ -357,6 +394,7 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
         solution,
         report,
         stages,
+        timings,
     })
 }
 
@@ -370,6 +408,7 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
     let model = DirectModel::new(problem, *opts.widths.last().unwrap_or(&0.02))?;
     let mut so = opts.solve.clone();
     let mut stages = Vec::new();
+    let mut timings = Timings::default();
     let mut last: Option<(Solution, Report)> = None;
     // A cold Hermite–Simpson or LGR solve starts from a trapezoidal answer
     // on the same mesh: cold, their separate midpoint (collocation)
@@ -383,7 +422,15 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
             scheme: Scheme::Trapezoidal,
             ..so.clone()
         };
-        let (sol, _, stage) = solve_stage(problem, &model, &warm, &opts.verify, 0.0)?;
+        let (sol, _, stage) = solve_stage(
+            problem,
+            &model,
+            &warm,
+            &opts.verify,
+            0.0,
+            &mut timings,
+            Phase::Nlp,
+        )?;
         stages.push(stage);
         if matches!(sol.status, Status::Optimal | Status::Acceptable) {
             so.guess = Guess::Solution(Box::new(sol));
@@ -391,6 +438,9 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
             so.statics_guess = None;
         }
     }
+    // The first solve and its re-solve on the mesh of `opts.step` are
+    // NLP stages, refinement passes repairs.
+    let mut phase = Phase::Nlp;
     for pass in 0..=opts.mesh_passes + 1 {
         if let Some(limit) = opts.solve.time_limit {
             let left = limit.saturating_sub(start.elapsed());
@@ -399,7 +449,9 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
             }
             so.time_limit = Some(left);
         }
-        let (sol, report, stage) = solve_stage(problem, &model, &so, &opts.verify, 0.0)?;
+        let (sol, report, stage) =
+            solve_stage(problem, &model, &so, &opts.verify, 0.0, &mut timings, phase)?;
+        phase = Phase::Repair;
         stages.push(stage);
         let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
         let next = match sol.phases.first() {
@@ -416,6 +468,7 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
                     st.mesh_error = Some(worst);
                 }
                 if pass == 0 && n_step > n {
+                    phase = Phase::Nlp;
                     Some(crate::Mesh::uniform(n_step))
                 } else if pass > opts.mesh_passes || (report.verified && worst <= opts.mesh_tol) {
                     None
@@ -482,6 +535,7 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
         solution,
         report,
         stages,
+        timings,
     })
 }
 
@@ -500,7 +554,9 @@ pub fn solve_direct_seeded(
     let hints = guess::infer_hints(problem)?;
     let mut opts = opts.clone();
     let mut order = Vec::new();
+    let mut timings = Timings::default();
     if let Some(seed) = guess::seed(problem, &hints, speed_fraction) {
+        timings = seed.timings;
         let t0 = problem.t0.0;
         opts.solve.guess = Guess::Function(seed.guess.clone());
         opts.solve.times_guess = Some(vec![(t0, t0 + seed.tf)]);
@@ -512,7 +568,10 @@ pub fn solve_direct_seeded(
     } else if opts.step.is_none() {
         opts.step = Some(step);
     }
-    Ok((solve_direct(problem, &opts)?, order))
+    let mut out = solve_direct(problem, &opts)?;
+    timings.merge(&out.timings);
+    out.timings = timings;
+    Ok((out, order))
 }
 
 /// Direct polish of a (sequenced) answer: the single-phase smoothed model

@@ -31,7 +31,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use super::direct::Unsupported;
-use super::{guess, rows, solve_stage, space, Outcome, StrategyError};
+use super::{guess, rows, solve_stage, space, Outcome, Phase, StrategyError};
 use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
 use crate::tgraph::{Bound, FunctionalKind, Problem, SetRole};
 use crate::verify::{Report, Tolerances};
@@ -930,6 +930,7 @@ pub fn solve_sequenced(
         )
     })?;
     let order = seed.order.clone();
+    let mut timings = seed.timings;
     if opts.solve.verbose {
         eprintln!(
             "sequenced: {} visits, close-enough length {:.6}, guess route length {:.6} (through the inset waypoints), guess tf {:.6}, order found in {:.2} s",
@@ -1017,7 +1018,13 @@ pub fn solve_sequenced(
             let left = limit.saturating_sub(start.elapsed());
             so.time_limit = Some(so.time_limit.map_or(left, |l| l.min(left)));
         }
-        let (sol, report, stage) = solve_stage(problem, &model, &so, &opts.verify, 0.0)?;
+        let phase = if attempt == 0 {
+            Phase::Nlp
+        } else {
+            Phase::Repair
+        };
+        let (sol, report, stage) =
+            solve_stage(problem, &model, &so, &opts.verify, 0.0, &mut timings, phase)?;
         stages.push(stage);
         if so.verbose {
             eprintln!(
@@ -1058,6 +1065,7 @@ pub fn solve_sequenced(
             solution,
             report,
             stages,
+            timings,
         },
         order,
     })

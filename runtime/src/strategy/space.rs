@@ -301,6 +301,8 @@ pub fn seed(
     speed_fraction: f64,
     order: Option<&[(usize, usize)]>,
 ) -> Option<Seed> {
+    let clock = std::time::Instant::now();
+    let mut timings = super::Timings::default();
     let d = sh.position.len();
     let mut sites = Vec::new();
     for (fi, fam) in problem.sets.iter().enumerate() {
@@ -400,6 +402,7 @@ pub fn seed(
             way[j] = w;
         }
     }
+    let clock = timings.since(super::Phase::Orders, clock);
     // The timeline: rest-to-rest legs between stops, a dwell at each
     // waypoint.
     let vmax = sh.max_speed.unwrap_or(1.0);
@@ -500,6 +503,10 @@ pub fn seed(
             .map(|w| [w[0], w.get(1).copied().unwrap_or(0.0)])
             .collect(),
         cells: cell,
+        timings: {
+            timings.since(super::Phase::Guess, clock);
+            timings
+        },
     })
 }
 
