@@ -27,21 +27,50 @@ fn cargo() -> Command {
     Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
 }
 
+/// A crate written by `tgxc build` for `examples/fast_tsp_dwell.tgx` into a
+/// fresh temporary directory: (this test's target directory, the base
+/// directory to remove afterwards, the crate directory, its Cargo.toml).
+fn written_crate(tag: &str) -> (PathBuf, PathBuf, PathBuf, String) {
+    let Some(target) = target_dir() else {
+        panic!("cannot locate the target directory");
+    };
+    let base = std::env::temp_dir().join(format!("tgx-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let dir = base.join("crate");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fast_tsp_dwell.tgx");
+    tgx_codegen::build_crate(&model, &dir, false).expect("build_crate");
+    let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
+    (target, base, dir, toml)
+}
+
+/// `cargo build --offline ARGS` in `dir` sharing `target` (no debug info: a
+/// quicker cold build, nothing here is debugged); asserts it succeeds
+/// without warnings.
+fn nested_build(dir: &Path, target: &Path, args: &[&str]) {
+    let t = std::time::Instant::now();
+    let out = cargo()
+        .current_dir(dir)
+        .env("CARGO_TARGET_DIR", target)
+        .env_remove("RUSTFLAGS")
+        .args(["build", "--offline", "--message-format=short"])
+        .args(["--config", "profile.dev.debug=false"])
+        .args(args)
+        .output()
+        .expect("cargo runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("nested cargo build {args:?}: {:?}\n{stderr}", t.elapsed());
+    assert!(out.status.success(), "cargo build failed:\n{stderr}");
+    let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("warning")).collect();
+    assert!(warnings.is_empty(), "warnings:\n{}", warnings.join("\n"));
+}
+
 /// The library of a generated crate, built without the `solver` feature,
 /// depends on `tgx-problem` and `serde_json` alone (no faer, clarabel,
 /// plotters or tgx-runtime) and builds without warnings. Its cold build time
 /// is measured in the README (`bench/crate_build.sh`), not asserted here.
 #[test]
 fn generated_library_builds_without_the_solver() {
-    let Some(target) = target_dir() else {
-        panic!("cannot locate the target directory");
-    };
-    let base = std::env::temp_dir().join(format!("tgx-lib-build-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&base);
-    let dir = base.join("crate");
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fast_tsp_dwell.tgx");
-    tgx_codegen::build_crate(&model, &dir, false).expect("build_crate");
-    let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
+    let (target, base, dir, toml) = written_crate("lib-build");
     assert!(
         toml.contains("tgx-problem = { path = \"../")
             && toml.contains("optional = true")
@@ -67,24 +96,7 @@ fn generated_library_builds_without_the_solver() {
         );
     }
 
-    let t = std::time::Instant::now();
-    let out = cargo()
-        .current_dir(&dir)
-        .env("CARGO_TARGET_DIR", &target)
-        .env_remove("RUSTFLAGS")
-        .args(["build", "--lib", "--no-default-features", "--offline"])
-        .args([
-            "--message-format=short",
-            "--config",
-            "profile.dev.debug=false",
-        ])
-        .output()
-        .expect("cargo runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    eprintln!("nested cargo build --lib: {:?}\n{stderr}", t.elapsed());
-    assert!(out.status.success(), "cargo build failed:\n{stderr}");
-    let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("warning")).collect();
-    assert!(warnings.is_empty(), "warnings:\n{}", warnings.join("\n"));
+    nested_build(&dir, &target, &["--lib", "--no-default-features"]);
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -92,15 +104,7 @@ fn generated_library_builds_without_the_solver() {
 #[ignore = "slow on a clean target (compiles the runtime's dependencies again, 7-19 min on 2 cores); \
             run with `cargo test -p tgx-codegen --test crate_build -- --ignored`"]
 fn generated_crate_builds_without_warnings_and_solves() {
-    let Some(target) = target_dir() else {
-        panic!("cannot locate the target directory");
-    };
-    let base = std::env::temp_dir().join(format!("tgx-crate-build-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&base);
-    let dir = base.join("crate");
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fast_tsp_dwell.tgx");
-    tgx_codegen::build_crate(&model, &dir, false).expect("build_crate");
-    let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
+    let (target, base, dir, toml) = written_crate("crate-build");
     assert!(
         toml.contains("tgx-runtime = { path = \"../"),
         "relative path dependency:\n{toml}"
@@ -108,21 +112,7 @@ fn generated_crate_builds_without_warnings_and_solves() {
     assert!(!toml.contains(&*base.to_string_lossy()), "{toml}");
     assert!(dir.join("Cargo.lock").is_file(), "lockfile copied");
 
-    let t = std::time::Instant::now();
-    let out = cargo()
-        .current_dir(&dir)
-        .env("CARGO_TARGET_DIR", &target)
-        .env_remove("RUSTFLAGS")
-        .args(["build", "--offline", "--message-format=short"])
-        // No debug info: a quicker cold build (nothing here is debugged).
-        .args(["--config", "profile.dev.debug=false"])
-        .output()
-        .expect("cargo runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    eprintln!("nested cargo build: {:?}\n{stderr}", t.elapsed());
-    assert!(out.status.success(), "cargo build failed:\n{stderr}");
-    let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("warning")).collect();
-    assert!(warnings.is_empty(), "warnings:\n{}", warnings.join("\n"));
+    nested_build(&dir, &target, &[]);
 
     // One unit square, dwell 1: the walk may stay inside; the optimum is
     // tf = 1 (a verified answer is feasible, not necessarily optimal).
