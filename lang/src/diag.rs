@@ -6,7 +6,7 @@
 //!
 //! # Error codes
 //!
-//! Syntax (owned by `parse.rs`), `E00xx`:
+//! Syntax (owned by `parse/`), `E00xx`:
 //!
 //! | code  | meaning |
 //! |-------|---------|
