@@ -174,9 +174,11 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
             if !ok || below {
                 failures.push(format!("{line}\n{}", String::from_utf8_lossy(&o.stderr)));
             }
-            // The Hamiltonian of a verified answer (information only for
-            // the exit code; asserted here).
-            if let (true, Some(why)) = (verified, h_fail) {
+            // The Hamiltonian of a converged, verified answer (information
+            // only for the exit code; asserted here). Not at an iteration or
+            // time limit (exit 5): the multipliers of an unconverged iterate
+            // are not stationary, so its costates need not be either.
+            if let (Some(0), Some(why)) = (o.status.code(), h_fail) {
                 failures.push(format!("{line}: hamiltonian: {why} ({h_figures})"));
             }
             let _ = std::fs::remove_dir_all(&out);
