@@ -106,6 +106,40 @@ fn fast_cemtspfn_1_verifies() {
     assert!(tf <= 29.9, "tf = {tf}");
 }
 
+/// The §6 problem among many overlapping zones (bench/gen_fcemtspfn.py):
+/// 11 cities among 26 zones and 20 among 24. The reference pipeline
+/// (bench/compare_phased.py: visibility graph, LKH-3, CasADi + IPOPT,
+/// local search) reaches 34.0061 and 58.8299; before each phase held only
+/// the zones near its route (strategy/zones.rs) tgxc ended at 34.9951 after
+/// 33 s and at 66.9856 after 42 s (or not verified at all), the interior
+/// point drifting to the `tf` bound 1000 on its first barrier problems.
+fn family(file: &str) -> serde_json::Value {
+    let out = tmp(file);
+    solve_verified(
+        &root().join("examples/fast_cemtspfn_2.tgx"),
+        &root().join("bench/data/fcemtspfn_family").join(file),
+        &out,
+    )
+}
+
+#[test]
+fn fast_cemtspfn_2_among_26_zones_verifies_near_the_reference() {
+    let v = family("n11_z26_s2.json");
+    let tf = objective(&v);
+    assert!(tf <= 34.95, "tf = {tf}");
+    // The interior point's answer only needs margins: no SQP second
+    // opinion is spent on it.
+    let fallback = &v["solver"]["timings"]["fallback"];
+    assert!(fallback.is_null(), "SQP fallback ran: {fallback}");
+}
+
+#[test]
+fn fast_cemtspfn_2_among_24_zones_verifies_near_the_reference() {
+    let v = family("n20_z24_s4.json");
+    let tf = objective(&v);
+    assert!(tf <= 59.7, "tf = {tf}");
+}
+
 /// Orienteering example: 48.1 is the exact optimum (enumeration of all
 /// subsets with an exact open-path DP; the next best subset scores 47.2).
 #[test]

@@ -215,6 +215,11 @@ pub struct SolveOptions {
     /// Called after every NLP iteration (both algorithms) with where the
     /// solve stands: front ends print progress from it. `None`: silent.
     pub progress: Option<Progress>,
+    /// The interior point's first barrier parameter. Default `None`:
+    /// IPOPT's 0.1. A start at (or near) a previous answer wants a small
+    /// one (IPOPT's warm-start advice: 1e-4 … 1e-6), or the first barrier
+    /// problems pull the iterate back into the interior, far from it.
+    pub mu_init: Option<f64>,
 }
 
 /// Where an NLP solve stands, for [`SolveOptions::progress`].
@@ -307,6 +312,7 @@ impl Default for SolveOptions {
             line_search: LineSearch::default(),
             algorithm: Algorithm::default(),
             progress: None,
+            mu_init: None,
         }
     }
 }

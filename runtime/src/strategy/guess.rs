@@ -526,7 +526,7 @@ struct Plane {
 
 /// The convex plane pieces of a member: its geometry, or the polygons of
 /// its shape's cells (set algebra); empty when neither is known.
-fn plane_cells(m: &crate::tgraph::Member) -> Vec<Geometry> {
+pub(super) fn plane_cells(m: &crate::tgraph::Member) -> Vec<Geometry> {
     if let Some(g) = &m.geometry {
         return vec![g.clone()];
     }

@@ -22,6 +22,7 @@ pub mod space;
 pub mod timed;
 pub mod timings;
 pub mod tour;
+mod zones;
 
 use std::time::Duration;
 
@@ -116,6 +117,27 @@ pub enum StrategyError {
     Verify(#[from] EvalError),
 }
 
+/// How [`solve_stage`] judges an answer: the verification's tolerances,
+/// the smoothing width (0 for unsmoothed models), and which failed
+/// verifications the calling strategy repairs itself (a converged answer
+/// failing only those gets no SQP second opinion).
+pub(crate) struct Judge<'a> {
+    pub tol: &'a Tolerances,
+    pub width: f64,
+    pub repairable: &'a dyn Fn(&Report) -> bool,
+}
+
+impl<'a> Judge<'a> {
+    /// An unsmoothed model whose strategy repairs corner cuts by margins.
+    pub fn plain(tol: &'a Tolerances) -> Self {
+        Judge {
+            tol,
+            width: 0.0,
+            repairable: &only_shallow_cuts,
+        }
+    }
+}
+
 /// One stage of a strategy: solve `model`, verify the solution exactly
 /// against `problem`, and summarise both (`width` is the smoothing width,
 /// 0 for unsmoothed models). The first solve's time goes to `timings` as
@@ -125,11 +147,11 @@ pub(crate) fn solve_stage(
     problem: &Problem,
     model: &dyn crate::Model,
     so: &SolveOptions,
-    tol: &Tolerances,
-    width: f64,
+    judge: &Judge,
     timings: &mut Timings,
     phase: Phase,
 ) -> Result<(Solution, Report, Stage), StrategyError> {
+    let (tol, width) = (judge.tol, judge.width);
     if so.algorithm != Algorithm::Auto {
         return judged_solve(problem, model, so, tol, width, timings, phase);
     }
@@ -149,10 +171,12 @@ pub(crate) fn solve_stage(
     let converged = |s: &Solution| matches!(s.status, Status::Optimal | Status::Acceptable);
     if first
         .as_ref()
-        .is_ok_and(|r| converged(&r.0) && only_shallow_cuts(&r.1))
+        .is_ok_and(|r| converged(&r.0) && (judge.repairable)(&r.1))
     {
-        // A converged route that only cuts a forbidden set's corner between
-        // nodes: the strategy's margin repair fixes that in one re-solve.
+        // A converged route whose failures the strategy's own repair
+        // addresses (a forbidden set's corner cut between nodes: a margin
+        // in one re-solve): an SQP second opinion of the same NLP would
+        // cut the same corner.
         return first;
     }
     let spent = first.as_ref().map_or(Duration::ZERO, |r| r.0.wall);
@@ -233,9 +257,9 @@ pub(crate) fn shallow_cut(c: &crate::verify::Check) -> bool {
     matches!(c.kind, crate::verify::CheckKind::Outside { .. }) && excess(c) <= SHALLOW_CUT
 }
 
-/// Whether every failed check of `report` is a [`shallow_cut`] (what the
-/// sequenced strategy's margin repair fixes in one re-solve).
-fn only_shallow_cuts(report: &Report) -> bool {
+/// Whether every failed check of `report` is a [`shallow_cut`] (what a
+/// margin fixes in one re-solve).
+pub(crate) fn only_shallow_cuts(report: &Report) -> bool {
     let mut any = false;
     for c in report.failures() {
         if !shallow_cut(c) {
@@ -341,15 +365,12 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
         } else {
             Phase::Nlp
         };
-        let (sol, report, stage) = solve_stage(
-            problem,
-            &model,
-            &so,
-            &opts.verify,
+        let judge = Judge {
+            tol: &opts.verify,
             width,
-            &mut timings,
-            phase,
-        )?;
+            repairable: &only_shallow_cuts,
+        };
+        let (sol, report, stage) = solve_stage(problem, &model, &so, &judge, &mut timings, phase)?;
         stages.push(stage);
         let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
         let done = correcting && report.verified;
@@ -426,8 +447,7 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
             problem,
             &model,
             &warm,
-            &opts.verify,
-            0.0,
+            &Judge::plain(&opts.verify),
             &mut timings,
             Phase::Nlp,
         )?;
@@ -449,8 +469,14 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
             }
             so.time_limit = Some(left);
         }
-        let (sol, report, stage) =
-            solve_stage(problem, &model, &so, &opts.verify, 0.0, &mut timings, phase)?;
+        let (sol, report, stage) = solve_stage(
+            problem,
+            &model,
+            &so,
+            &Judge::plain(&opts.verify),
+            &mut timings,
+            phase,
+        )?;
         phase = Phase::Repair;
         stages.push(stage);
         let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);

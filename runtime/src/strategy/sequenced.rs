@@ -7,7 +7,9 @@
 //! states, controls and statics:
 //!
 //! * every phase carries the dynamics, the problem's path functions and one
-//!   row `φ_k(v) >= margin` per forbidden member;
+//!   row `φ_k(v) >= margin` per forbidden member it holds (the members near
+//!   its route: `strategy/zones.rs`, docs/SOLVING.md "Forbidden zones and
+//!   repairs");
 //! * dwell phase `j` adds `φ_{c_j}(v) <= -margin` (the label stays inside the
 //!   city for the whole phase) and, for a member with a time window, phase
 //!   time bounds inside the window;
@@ -23,15 +25,15 @@
 //! Nothing is smoothed: every function is a kernel of the problem, so the
 //! NLP is as smooth as the model. The exact verifier judges the result;
 //! when it finds a violation between collocation nodes the driver tightens
-//! the corresponding margin (or refines the mesh) and re-solves
-//! warm-started.
+//! the corresponding margin (or refines the mesh) and re-solves, warm-started
+//! when the answer went the right way round every zone.
 
 use std::cell::RefCell;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
 use super::direct::Unsupported;
-use super::{guess, rows, solve_stage, space, Outcome, Phase, StrategyError};
+use super::{guess, rows, solve_stage, space, zones, Judge, Outcome, Phase, StrategyError};
 use crate::model::{EvalError, Model, Pattern, PhaseBounds, PhaseDims, PhaseNames};
 use crate::tgraph::{Bound, FunctionalKind, Problem, SetRole};
 use crate::verify::{Report, Tolerances};
@@ -186,8 +188,8 @@ struct PhaseInfo {
 enum RowKind {
     /// A row of the problem's own path functions.
     Path,
-    /// `φ >= margin` of a forbidden member.
-    Forbid,
+    /// `φ >= margin` of forbidden member `(family, member)`.
+    Forbid(usize, usize),
     /// `φ <= -margin` of the visited city.
     City,
 }
@@ -198,6 +200,10 @@ enum RowKind {
 pub struct Margins {
     /// Forbidden members are held at `φ >= forbid` (normalised units).
     pub forbid: f64,
+    /// Extra margin of single forbidden members `(family, member)`, on top
+    /// of `forbid`: the repair of a corner cut widens the member that was
+    /// cut, not every member of the problem.
+    pub forbid_member: BTreeMap<(usize, usize), f64>,
     /// Visited cities are held at `φ <= -city` during their dwell.
     pub city: f64,
     /// Inequality rows of the problem's path functions are tightened by
@@ -205,10 +211,23 @@ pub struct Margins {
     pub path: f64,
 }
 
+impl Margins {
+    /// The margin forbidden member `(family, member)` is held at.
+    pub fn forbid_of(&self, family: usize, member: usize) -> f64 {
+        self.forbid
+            + self
+                .forbid_member
+                .get(&(family, member))
+                .copied()
+                .unwrap_or(0.0)
+    }
+}
+
 impl Default for Margins {
     fn default() -> Self {
         Margins {
             forbid: 1e-4,
+            forbid_member: BTreeMap::new(),
             city: 1e-4,
             path: 1e-6,
         }
@@ -241,6 +260,9 @@ pub struct SequencedModel<'a> {
     /// Controls of point visits pinned at [`pin_values`] (when every
     /// kernel is differentiable there).
     pin: Option<Vec<f64>>,
+    /// Latest time any phase may end, below the problem's own `tf` bound
+    /// ([`SequencedModel::cap_time`]).
+    time_cap: Option<f64>,
 }
 
 /// The control values a point visit is pinned at: 0 clamped into the
@@ -293,6 +315,21 @@ impl<'a> SequencedModel<'a> {
         order: &[(usize, usize)],
         cells: &[usize],
         margins: Margins,
+    ) -> Result<Self, Unsupported> {
+        Self::with_zones(problem, order, cells, margins, None)
+    }
+
+    /// [`SequencedModel::with_cells`] holding, in phase `k`, only the
+    /// forbidden members `(family, member)` in `zones[k]` (every member in
+    /// a phase `zones` does not reach, or with `None`): far members cannot
+    /// be reached within a phase, and their rows would only cost time.
+    /// The exact verifier still judges every member.
+    pub fn with_zones(
+        problem: &'a Problem,
+        order: &[(usize, usize)],
+        cells: &[usize],
+        margins: Margins,
+        zones: Option<&[BTreeSet<(usize, usize)>]>,
     ) -> Result<Self, Unsupported> {
         let nx = problem.nx();
         let nv = problem.nv();
@@ -347,6 +384,8 @@ impl<'a> SequencedModel<'a> {
                 kinds.push(RowKind::Path);
             }
         }
+        // Forbidden rows: (row, name, member), one row each.
+        let mut forbid: Vec<(Bound, String, (usize, usize))> = Vec::new();
         for (fi, fam) in problem.sets.iter().enumerate() {
             if fam.role != SetRole::Forbidden {
                 continue;
@@ -361,15 +400,12 @@ impl<'a> SequencedModel<'a> {
                 });
                 let np = parts.len();
                 for (k, part) in parts.into_iter().enumerate() {
-                    common.push(part);
-                    lo.push(0.0);
-                    hi.push(f64::INFINITY);
-                    names.push(if np == 1 {
+                    let name = if np == 1 {
                         format!("outside {}", fam.member_name(mi))
                     } else {
                         format!("outside {} (part {})", fam.member_name(mi), k + 1)
-                    });
-                    kinds.push(RowKind::Forbid);
+                    };
+                    forbid.push((part, name, (fi, mi)));
                 }
             }
         }
@@ -379,9 +415,21 @@ impl<'a> SequencedModel<'a> {
 
         let mut phases = Vec::with_capacity(2 * order.len() + 1);
         let mut push_phase = |kind: PhaseKind| {
+            let k = phases.len();
             let mut bounds = common.clone();
             let (mut plo, mut phi, mut pnames, mut pkinds) =
                 (lo.clone(), hi.clone(), names.clone(), kinds.clone());
+            let kept = zones.and_then(|z| z.get(k));
+            for (row, name, member) in &forbid {
+                if kept.is_some_and(|z| !z.contains(member)) {
+                    continue;
+                }
+                bounds.push(row.clone());
+                plo.push(0.0);
+                phi.push(f64::INFINITY);
+                pnames.push(name.clone());
+                pkinds.push(RowKind::Forbid(member.0, member.1));
+            }
             let mut inames = int_names.clone();
             let mut window = None;
             let mut point = false;
@@ -585,7 +633,19 @@ impl<'a> SequencedModel<'a> {
             nlink,
             scratch: RefCell::new((vec![0.0; pne], vec![0.0; nbuf])),
             pin: Some(pin_values(problem)).filter(|u| differentiable_at(problem, u)),
+            time_cap: None,
         })
+    }
+
+    /// Caps every phase's end time at `cap` (when below the problem's
+    /// bound): a trust region on time. The interior point's first barrier
+    /// problems (μ = 0.1 over thousands of speed and zone rows) are
+    /// cheapest with a slow, long route and drove a minimum-time tour's
+    /// `tf` from 86 to the bound 1000 before coming back, if at all. The
+    /// driver lifts the cap when an answer ends on it.
+    pub fn cap_time(mut self, cap: f64) -> Self {
+        self.time_cap = Some(cap);
+        self
     }
 
     /// What phase `k` is.
@@ -638,6 +698,10 @@ impl Model for SequencedModel<'_> {
         let last = self.phases.len() - 1;
         let mut t0 = if k == 0 { p.t0 } else { span };
         let mut tf = if k == last { p.tf } else { span };
+        if let Some(c) = self.time_cap {
+            t0.1 = t0.1.min(c.max(t0.0));
+            tf.1 = tf.1.min(c.max(tf.0));
+        }
         if let Some((a, b)) = ph.window {
             t0.0 = t0.0.max(a);
             tf.1 = tf.1.min(b);
@@ -647,7 +711,7 @@ impl Model for SequencedModel<'_> {
         let (mut lo, mut hi) = (ph.path_lo.clone(), ph.path_hi.clone());
         for (r, kind) in ph.row_kind.iter().enumerate() {
             match kind {
-                RowKind::Forbid => lo[r] = m.forbid,
+                RowKind::Forbid(f, mi) => lo[r] = m.forbid_of(*f, *mi),
                 RowKind::City => hi[r] = -m.city,
                 RowKind::Path if lo[r] < hi[r] => {
                     if lo[r].is_finite() {
@@ -846,6 +910,24 @@ pub struct Sequenced {
     pub order: Vec<(usize, usize)>,
 }
 
+/// Whether [`repair`] addresses every failed check of `report` with a
+/// margin: forbidden members entered between nodes (at any depth: a deep
+/// cut also refines the mesh) and a functional's constraint short by a
+/// dwell that left its city between nodes. Nothing else.
+fn repairable(problem: &Problem, report: &Report) -> bool {
+    use crate::verify::CheckKind;
+    let mut any = false;
+    for c in report.failures() {
+        match c.kind {
+            CheckKind::Outside { .. } => {}
+            CheckKind::Endpoint { row } if problem.endpoint.names.get(row).is_some() => {}
+            _ => return false,
+        }
+        any = true;
+    }
+    any
+}
+
 /// Tightens the margins behind the failed checks of `report`; returns
 /// whether the mesh should be refined as well (a dynamics failure, or a
 /// failure no margin addresses).
@@ -855,18 +937,21 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
     for c in report.failures() {
         let excess = super::excess(c);
         match c.kind {
-            CheckKind::Outside { .. } => {
+            CheckKind::Outside { family, member } => {
                 // The trajectory cuts the obstacle's corner between nodes by
                 // about `margin + excess` (in φ units) at the same mesh, so a
                 // margin a little above that clears it in one re-solve.
                 // A deep cut (the route jumps across a thin part of the set
                 // between two nodes) is not a corner: a margin cannot clear
-                // it at this mesh, finer intervals can.
+                // it at this mesh, finer intervals can. Only the member cut
+                // is widened (every member at once lengthened the route
+                // around all of them: 26 zones, 63.2 against 59.5).
+                let extra = margins.forbid_member.entry((family, member)).or_insert(0.0);
                 if !super::shallow_cut(c) {
-                    margins.forbid += 0.25 * excess.min(1.0) + 1e-4;
+                    *extra += 0.25 * excess.min(1.0) + 1e-4;
                     refine = true;
                 } else {
-                    margins.forbid += 1.25 * excess + 1e-4;
+                    *extra += 1.25 * excess + 1e-4;
                 }
             }
             CheckKind::Path { .. } => {
@@ -890,6 +975,40 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
     }
     refine
 }
+
+/// Per phase, plane positions where the route may go: the guess sampled
+/// over the phase's guessed times and, on a re-solve, the previous
+/// solution's nodes.
+fn phase_paths(
+    guess: &crate::GuessFn,
+    times: &[(f64, f64)],
+    prev: Option<&Solution>,
+    pos: [usize; 2],
+) -> Vec<Vec<[f64; 2]>> {
+    const SAMPLES: usize = 24;
+    times
+        .iter()
+        .enumerate()
+        .map(|(k, &(a, b))| {
+            let mut path: Vec<[f64; 2]> = (0..=SAMPLES)
+                .map(|i| {
+                    let t = a + (b - a) * i as f64 / SAMPLES as f64;
+                    let (x, _) = guess(k, t);
+                    [x[pos[0]], x[pos[1]]]
+                })
+                .collect();
+            if let Some(ph) = prev.and_then(|p| p.phases.get(k)) {
+                path.extend(ph.x.iter().map(|x| [x[pos[0]], x[pos[1]]]));
+            }
+            path
+        })
+        .collect()
+}
+
+/// First barrier parameter of an interior-point re-solve started from the
+/// previous answer (1e-4 and 1e-6 measured alike on the §6 family; 1e-6
+/// took fewer iterations).
+const WARM_MU: f64 = 1e-6;
 
 /// Least fraction of its speed limit at which a single integrator's guess
 /// travels in the sequenced strategy.
@@ -958,8 +1077,44 @@ pub fn solve_sequenced(
     let mut stages = Vec::new();
     let mut prev: Option<Solution> = None;
     let mut last: Option<(Solution, Report)> = None;
+    // Forbidden members entered by an answer: held in every phase.
+    let mut sticky: BTreeSet<(usize, usize)> = BTreeSet::new();
+    let plane_pos = match space::dimension(problem) {
+        None => hints.position,
+        Some(_) => None,
+    };
+    // Twice the guess's duration: a guess at a fraction of the speed limit
+    // is slower than the optimum, so the cap only binds a wandering
+    // iterate (lifted below when an answer ends on it).
+    // Whether the last answer is a good start for the next solve.
+    let mut warm_ok = false;
+    let mut time_cap = Some(t0 + 2.0 * seed.tf.max(1e-3));
     for attempt in 0..=opts.repairs {
-        let model = SequencedModel::with_cells(problem, &order, &seed.cells, margins.clone())?;
+        let held = plane_pos.and_then(|pos| {
+            let paths = phase_paths(&seed.guess, &times, prev.as_ref(), pos);
+            zones::select(problem, pos, &paths, &sticky)
+        });
+        if opts.solve.verbose {
+            if let Some(h) = &held {
+                let rows: usize = h.iter().map(|z| z.len()).sum();
+                eprintln!(
+                    "sequenced: {rows} forbidden members held over {} phases ({} sticky)",
+                    h.len(),
+                    sticky.len()
+                );
+            }
+        }
+        let model = SequencedModel::with_zones(
+            problem,
+            &order,
+            &seed.cells,
+            margins.clone(),
+            held.as_deref(),
+        )?;
+        let model = match time_cap {
+            Some(c) => model.cap_time(c),
+            None => model,
+        };
         let mut so = opts.solve.clone();
         // Piecewise-constant controls hold u_i at both ends of interval i,
         // so an algebraic label (a control tied to the states by a path
@@ -1003,11 +1158,23 @@ pub fn solve_sequenced(
         // first step far off: fastCEMTSPFN 40 cities ran into restoration
         // and its iteration limit), so it starts from the seeded guess on
         // the kept mesh; the SQP keeps the exact warm start.
-        let warm = so.algorithm.first() != crate::Algorithm::InteriorPoint;
-        match prev.take().filter(|_| warm) {
+        // The SQP keeps the exact warm start. The interior point starts
+        // from the previous answer, with a small first barrier parameter
+        // (from 0.1 its slacks, on the bounds, threw the first step far
+        // off: fastCEMTSPFN 40 cities ran into restoration), only when that
+        // answer took the right way round every zone (`warm_ok`: it only
+        // cut corners of zones it held, or left a city early); an answer
+        // through a zone it did not hold is in the wrong homotopy class,
+        // and warm-starting kept it there (24 zones: 65.18 against 59.56
+        // from the seeded guess), so that re-solve starts from the guess.
+        let ipm = so.algorithm.first() == crate::Algorithm::InteriorPoint;
+        match prev.take().filter(|_| !ipm || warm_ok) {
             Some(p) => {
                 so.guess = Guess::Solution(Box::new(p));
                 so.times_guess = None;
+                if ipm {
+                    so.mu_init = Some(WARM_MU);
+                }
             }
             None => {
                 so.guess = Guess::Function(seed.guess.clone());
@@ -1023,8 +1190,12 @@ pub fn solve_sequenced(
         } else {
             Phase::Repair
         };
-        let (sol, report, stage) =
-            solve_stage(problem, &model, &so, &opts.verify, 0.0, &mut timings, phase)?;
+        let judge = Judge {
+            tol: &opts.verify,
+            width: 0.0,
+            repairable: &|r: &Report| repairable(problem, r),
+        };
+        let (sol, report, stage) = solve_stage(problem, &model, &so, &judge, &mut timings, phase)?;
         stages.push(stage);
         if so.verbose {
             eprintln!(
@@ -1040,8 +1211,21 @@ pub fn solve_sequenced(
         }
         let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
         let verified = report.verified;
+        // An answer that ends on the time cap may be held by it: lift it.
+        let on_cap = time_cap.is_some_and(|c| {
+            sol.phases
+                .last()
+                .is_some_and(|ph| ph.tf >= c - 1e-6 * (1.0 + c.abs()))
+        });
         prev = Some(sol.clone());
         last = Some((sol, report));
+        if on_cap && attempt < opts.repairs {
+            if opts.solve.verbose {
+                eprintln!("sequenced: the answer ends on the time cap; re-solving without it");
+            }
+            time_cap = None;
+            continue;
+        }
         if verified || !converged || attempt == opts.repairs {
             break;
         }
@@ -1052,6 +1236,16 @@ pub fn solve_sequenced(
             break;
         }
         if let Some((_, report)) = &last {
+            warm_ok = true;
+            for c in report.failures() {
+                if let crate::verify::CheckKind::Outside { family, member } = c.kind {
+                    let was_held = held
+                        .as_ref()
+                        .is_none_or(|h| h.iter().any(|z| z.contains(&(family, member))));
+                    warm_ok &= was_held && super::shallow_cut(c);
+                    sticky.insert((family, member));
+                }
+            }
             if repair(problem, report, &mut margins) {
                 refine *= 1.5;
             }
