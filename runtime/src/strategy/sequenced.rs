@@ -698,8 +698,11 @@ impl Model for SequencedModel<'_> {
         let last = self.phases.len() - 1;
         let mut t0 = if k == 0 { p.t0 } else { span };
         let mut tf = if k == last { p.tf } else { span };
-        if let Some(c) = self.time_cap {
-            t0.1 = t0.1.min(c.max(t0.0));
+        // On the last phase's end only (the phases are chained): a bound
+        // on every phase's times put 2K + 1 more barrier terms on the
+        // central path and moved CETSP concentricCircles1 from 53.17 to
+        // 55.04.
+        if let (Some(c), true) = (self.time_cap, k == last) {
             tf.1 = tf.1.min(c.max(tf.0));
         }
         if let Some((a, b)) = ph.window {
@@ -1088,7 +1091,15 @@ pub fn solve_sequenced(
     // iterate (lifted below when an answer ends on it).
     // Whether the last answer is a good start for the next solve.
     let mut warm_ok = false;
-    let mut time_cap = Some(t0 + 2.0 * seed.tf.max(1e-3));
+    // The cap, the zone selection and the warm interior-point re-solves
+    // are measured on tours among forbidden zones (the §6 family); other
+    // problems keep the earlier path (the cap on every phase moved CETSP
+    // concentricCircles1 from 53.17 to 55.04).
+    let zoned = problem
+        .sets
+        .iter()
+        .any(|f| f.role == SetRole::Forbidden && !f.members.is_empty());
+    let mut time_cap = zoned.then(|| t0 + 2.0 * seed.tf.max(1e-3));
     for attempt in 0..=opts.repairs {
         let held = plane_pos.and_then(|pos| {
             let paths = phase_paths(&seed.guess, &times, prev.as_ref(), pos);
@@ -1168,7 +1179,7 @@ pub fn solve_sequenced(
         // and warm-starting kept it there (24 zones: 65.18 against 59.56
         // from the seeded guess), so that re-solve starts from the guess.
         let ipm = so.algorithm.first() == crate::Algorithm::InteriorPoint;
-        match prev.take().filter(|_| !ipm || warm_ok) {
+        match prev.take().filter(|_| !ipm || (zoned && warm_ok)) {
             Some(p) => {
                 so.guess = Guess::Solution(Box::new(p));
                 so.times_guess = None;
