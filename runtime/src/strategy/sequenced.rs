@@ -698,11 +698,8 @@ impl Model for SequencedModel<'_> {
         let last = self.phases.len() - 1;
         let mut t0 = if k == 0 { p.t0 } else { span };
         let mut tf = if k == last { p.tf } else { span };
-        // On the last phase's end only (the phases are chained): a bound
-        // on every phase's times put 2K + 1 more barrier terms on the
-        // central path and moved CETSP concentricCircles1 from 53.17 to
-        // 55.04.
-        if let (Some(c), true) = (self.time_cap, k == last) {
+        if let Some(c) = self.time_cap {
+            t0.1 = t0.1.min(c.max(t0.0));
             tf.1 = tf.1.min(c.max(tf.0));
         }
         if let Some((a, b)) = ph.window {
@@ -1093,8 +1090,9 @@ pub fn solve_sequenced(
     let mut warm_ok = false;
     // The cap, the zone selection and the warm interior-point re-solves
     // are measured on tours among forbidden zones (the §6 family); other
-    // problems keep the earlier path (the cap on every phase moved CETSP
-    // concentricCircles1 from 53.17 to 55.04).
+    // problems keep the earlier path (the cap moved CETSP
+    // concentricCircles1 from 53.17 to 55.04; on the last phase only it
+    // left catalog dynamic_tsp at its iteration limit).
     let zoned = problem
         .sets
         .iter()
