@@ -244,6 +244,7 @@ impl<'a> Ipm<'a> {
             }
         }
         let tol = opts.tol;
+        let mu0 = opts.mu_init.filter(|m| *m > 0.0).unwrap_or(MU_INIT);
         // ---- initial point -----------------------------------------------------
         let mut it = Iterate {
             x: zu0.iter().zip(&d).map(|(z, d)| z / d).collect(),
@@ -334,9 +335,9 @@ impl<'a> Ipm<'a> {
             ycur: vec![0.0; m],
             gbar_s: vec![0.0; m],
             bsteps: BoundSteps::new(n, m),
-            mu: opts.mu_init.filter(|m| *m > 0.0).unwrap_or(MU_INIT),
+            mu: mu0,
             mu_min: (tol / 10.0).clamp(1e-12, 1e-9),
-            mu_k: opts.mu_init.filter(|m| *m > 0.0).unwrap_or(MU_INIT),
+            mu_k: mu0,
             tau: TAU_MIN,
             force_mu_down: false,
             filter: Filter::new(FilterParams::IPOPT, 0.0),

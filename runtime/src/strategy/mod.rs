@@ -259,7 +259,7 @@ pub(crate) fn shallow_cut(c: &crate::verify::Check) -> bool {
 
 /// Whether every failed check of `report` is a [`shallow_cut`] (what a
 /// margin fixes in one re-solve).
-pub(crate) fn only_shallow_cuts(report: &Report) -> bool {
+fn only_shallow_cuts(report: &Report) -> bool {
     let mut any = false;
     for c in report.failures() {
         if !shallow_cut(c) {
@@ -366,9 +366,8 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
             Phase::Nlp
         };
         let judge = Judge {
-            tol: &opts.verify,
             width,
-            repairable: &only_shallow_cuts,
+            ..Judge::plain(&opts.verify)
         };
         let (sol, report, stage) = solve_stage(problem, &model, &so, &judge, &mut timings, phase)?;
         stages.push(stage);

@@ -1083,25 +1083,28 @@ pub fn solve_sequenced(
         None => hints.position,
         Some(_) => None,
     };
-    // Twice the guess's duration: a guess at a fraction of the speed limit
-    // is slower than the optimum, so the cap only binds a wandering
-    // iterate (lifted below when an answer ends on it).
+    // The forbidden members a phase may leave out (static plane zones).
+    let selectable = plane_pos.and_then(|pos| zones::Zones::of(problem, pos).map(|z| (pos, z)));
     // Whether the last answer is a good start for the next solve.
     let mut warm_ok = false;
-    // The cap, the zone selection and the warm interior-point re-solves
-    // are measured on tours among forbidden zones (the §6 family); other
-    // problems keep the earlier path (the cap moved CETSP
-    // concentricCircles1 from 53.17 to 55.04; on the last phase only it
-    // left catalog dynamic_tsp at its iteration limit).
+    // The cap and the warm interior-point re-solves are measured on tours
+    // among forbidden zones (the §6 family); other problems keep the
+    // earlier path (the cap moved CETSP concentricCircles1 from 53.17 to
+    // 55.04; on the last phase only it left catalog dynamic_tsp at its
+    // iteration limit). Twice the guess's duration: a guess at a fraction
+    // of the speed limit is slower than the optimum, so the cap only binds
+    // a wandering iterate (lifted below when an answer ends on it).
     let zoned = problem
         .sets
         .iter()
         .any(|f| f.role == SetRole::Forbidden && !f.members.is_empty());
     let mut time_cap = zoned.then(|| t0 + 2.0 * seed.tf.max(1e-3));
     for attempt in 0..=opts.repairs {
-        let held = plane_pos.and_then(|pos| {
-            let paths = phase_paths(&seed.guess, &times, prev.as_ref(), pos);
-            zones::select(problem, pos, &paths, &sticky)
+        let held = selectable.as_ref().map(|(pos, z)| {
+            z.held(
+                &phase_paths(&seed.guess, &times, prev.as_ref(), *pos),
+                &sticky,
+            )
         });
         if opts.solve.verbose {
             if let Some(h) = &held {
@@ -1162,11 +1165,6 @@ pub fn solve_sequenced(
             mesh_refine = refine;
         }
         so.mesh = mesh.clone();
-        // The interior point does not warm-start well from a previous
-        // solution (its slacks sit on the bounds, the barrier throws the
-        // first step far off: fastCEMTSPFN 40 cities ran into restoration
-        // and its iteration limit), so it starts from the seeded guess on
-        // the kept mesh; the SQP keeps the exact warm start.
         // The SQP keeps the exact warm start. The interior point starts
         // from the previous answer, with a small first barrier parameter
         // (from 0.1 its slacks, on the bounds, threw the first step far

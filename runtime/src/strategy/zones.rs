@@ -21,39 +21,99 @@ struct Zone {
     hi: [f64; 2],
 }
 
-/// The forbidden members of `problem` over the plane position `pos`:
-/// `(selectable, always)`, where `always` are the members without a
-/// static plane geometry (moving, windowed, implicit, not on the position):
-/// every phase holds those.
-fn zones(problem: &Problem, pos: [usize; 2]) -> (Vec<Zone>, Vec<(usize, usize)>) {
-    let (mut sel, mut always) = (Vec::new(), Vec::new());
-    for (f, fam) in problem.sets.iter().enumerate() {
-        if fam.role != SetRole::Forbidden {
-            continue;
-        }
-        let fixed = super::rows::static_columns(problem, &pos, f).is_some();
-        for (m, mem) in fam.members.iter().enumerate() {
-            let cells = super::guess::plane_cells(mem);
-            if !fixed || mem.window.is_some() || cells.is_empty() {
-                always.push((f, m));
+/// The forbidden members of a problem over the plane position, built once
+/// per solve: those a phase may leave out (static plane zones, with their
+/// boxes) and those every phase holds (moving, windowed, implicit, not on
+/// the position).
+pub(crate) struct Zones {
+    sel: Vec<Zone>,
+    always: Vec<(usize, usize)>,
+    /// Bounding box of every selectable zone (the scene, with the paths).
+    lo: [f64; 2],
+    hi: [f64; 2],
+}
+
+impl Zones {
+    /// `None` when the problem has no member the selection could leave out.
+    pub(crate) fn of(problem: &Problem, pos: [usize; 2]) -> Option<Zones> {
+        let (mut sel, mut always) = (Vec::new(), Vec::new());
+        for (f, fam) in problem.sets.iter().enumerate() {
+            if fam.role != SetRole::Forbidden {
                 continue;
             }
-            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for g in &cells {
-                let (a, b) = super::order::bbox(g);
-                for d in 0..2 {
-                    lo[d] = lo[d].min(a[d]);
-                    hi[d] = hi[d].max(b[d]);
+            let fixed = super::rows::static_columns(problem, &pos, f).is_some();
+            for (m, mem) in fam.members.iter().enumerate() {
+                let cells = super::guess::plane_cells(mem);
+                if !fixed || mem.window.is_some() || cells.is_empty() {
+                    always.push((f, m));
+                    continue;
                 }
+                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                for g in &cells {
+                    let (a, b) = super::order::bbox(g);
+                    grow(&mut lo, &mut hi, a);
+                    grow(&mut lo, &mut hi, b);
+                }
+                sel.push(Zone {
+                    member: (f, m),
+                    lo,
+                    hi,
+                });
             }
-            sel.push(Zone {
-                member: (f, m),
-                lo,
-                hi,
-            });
         }
+        if sel.is_empty() {
+            return None;
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for z in &sel {
+            grow(&mut lo, &mut hi, z.lo);
+            grow(&mut lo, &mut hi, z.hi);
+        }
+        Some(Zones {
+            sel,
+            always,
+            lo,
+            hi,
+        })
     }
-    (sel, always)
+
+    /// Per phase, the forbidden members held: those within [`reach`] of the
+    /// phase's sampled positions `paths[k]`, the members every phase holds,
+    /// and every member of `sticky`.
+    pub(crate) fn held(
+        &self,
+        paths: &[Vec<[f64; 2]>],
+        sticky: &BTreeSet<(usize, usize)>,
+    ) -> Vec<BTreeSet<(usize, usize)>> {
+        let (mut lo, mut hi) = (self.lo, self.hi);
+        for &p in paths.iter().flatten() {
+            grow(&mut lo, &mut hi, p);
+        }
+        let diagonal = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+        paths
+            .iter()
+            .map(|path| {
+                let r = reach(diagonal, super::tour::polyline_length(path));
+                let mut held: BTreeSet<(usize, usize)> = self.always.iter().copied().collect();
+                held.extend(sticky.iter().copied());
+                for z in &self.sel {
+                    // A non-finite scene (a NaN position) holds everything.
+                    if !r.is_finite() || path.iter().any(|&p| box_distance(p, z.lo, z.hi) <= r) {
+                        held.insert(z.member);
+                    }
+                }
+                held
+            })
+            .collect()
+    }
+}
+
+/// Widens the box `[lo, hi]` to contain `p`.
+fn grow(lo: &mut [f64; 2], hi: &mut [f64; 2], p: [f64; 2]) {
+    for d in 0..2 {
+        lo[d] = lo[d].min(p[d]);
+        hi[d] = hi[d].max(p[d]);
+    }
 }
 
 /// Distance from `p` to the box `[lo, hi]` (0 inside).
@@ -70,73 +130,16 @@ pub(crate) fn reach(scene_diagonal: f64, path_length: f64) -> f64 {
     (0.05 * scene_diagonal).max(path_length / 3.0)
 }
 
-fn polyline_length(p: &[[f64; 2]]) -> f64 {
-    p.windows(2)
-        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-        .sum()
-}
-
-/// Per phase, the forbidden members held: those within [`reach`] of the
-/// phase's sampled positions `paths[k]`, the members without a static
-/// plane geometry, and every member of `sticky`. `None` when the problem
-/// has no member the selection could leave out.
-pub(crate) fn select(
-    problem: &Problem,
-    pos: [usize; 2],
-    paths: &[Vec<[f64; 2]>],
-    sticky: &BTreeSet<(usize, usize)>,
-) -> Option<Vec<BTreeSet<(usize, usize)>>> {
-    let (sel, always) = zones(problem, pos);
-    if sel.is_empty() {
-        return None;
-    }
-    // The scene: every sampled position and every zone.
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in paths.iter().flatten() {
-        for d in 0..2 {
-            lo[d] = lo[d].min(p[d]);
-            hi[d] = hi[d].max(p[d]);
-        }
-    }
-    for z in &sel {
-        for d in 0..2 {
-            lo[d] = lo[d].min(z.lo[d]);
-            hi[d] = hi[d].max(z.hi[d]);
-        }
-    }
-    let diagonal = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
-    if !diagonal.is_finite() {
-        return None;
-    }
-    Some(
-        paths
-            .iter()
-            .map(|path| {
-                let r = reach(diagonal, polyline_length(path));
-                let mut held: BTreeSet<(usize, usize)> = always.iter().copied().collect();
-                held.extend(sticky.iter().copied());
-                for z in &sel {
-                    if path.iter().any(|&p| box_distance(p, z.lo, z.hi) <= r) {
-                        held.insert(z.member);
-                    }
-                }
-                held
-            })
-            .collect(),
-    )
-}
-
-/// Whether `g`'s bounding box lies within `r` of `p` (for tests).
-#[cfg(test)]
-fn near(g: &crate::tgraph::Geometry, p: [f64; 2], r: f64) -> bool {
-    let (lo, hi) = super::order::bbox(g);
-    box_distance(p, lo, hi) <= r
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::tgraph::Geometry;
+
+    /// Whether `g`'s bounding box lies within `r` of `p`.
+    fn near(g: &Geometry, p: [f64; 2], r: f64) -> bool {
+        let (lo, hi) = super::super::order::bbox(g);
+        box_distance(p, lo, hi) <= r
+    }
 
     #[test]
     fn box_distance_is_zero_inside_and_euclidean_outside() {
