@@ -10,6 +10,55 @@ pub fn contains(g: &Geometry, p: [f64; 2]) -> bool {
     phi(g, p) <= 0.0
 }
 
+/// The frame in which an ellipse (centre, semi-axes, angle) is the unit
+/// disk: one `sin_cos` for any number of points.
+#[derive(Clone, Copy, Debug)]
+pub struct EllipseFrame {
+    center: [f64; 2],
+    axes: [f64; 2],
+    sin: f64,
+    cos: f64,
+}
+
+impl EllipseFrame {
+    pub fn new(center: [f64; 2], axes: [f64; 2], angle: f64) -> Self {
+        let (sin, cos) = angle.sin_cos();
+        EllipseFrame {
+            center,
+            axes,
+            sin,
+            cos,
+        }
+    }
+
+    /// `p` in unit-disk coordinates (inside iff its norm is at most 1).
+    pub fn to_unit(&self, p: [f64; 2]) -> [f64; 2] {
+        let (dx, dy) = (p[0] - self.center[0], p[1] - self.center[1]);
+        [
+            (self.cos * dx + self.sin * dy) / self.axes[0],
+            (-self.sin * dx + self.cos * dy) / self.axes[1],
+        ]
+    }
+
+    /// `v` rotated by the ellipse's angle: a direction, neither scaled nor
+    /// moved.
+    pub fn rotate(&self, v: [f64; 2]) -> [f64; 2] {
+        [
+            self.cos * v[0] - self.sin * v[1],
+            self.sin * v[0] + self.cos * v[1],
+        ]
+    }
+
+    /// The plane point of unit-disk coordinates `u`.
+    pub fn from_unit(&self, u: [f64; 2]) -> [f64; 2] {
+        let (x, y) = (u[0] * self.axes[0], u[1] * self.axes[1]);
+        [
+            self.center[0] + self.cos * x - self.sin * y,
+            self.center[1] + self.sin * x + self.cos * y,
+        ]
+    }
+}
+
 /// A normalised set function of the geometry: `<= 0` inside.
 pub fn phi(g: &Geometry, p: [f64; 2]) -> f64 {
     match g {
@@ -18,10 +67,8 @@ pub fn phi(g: &Geometry, p: [f64; 2]) -> f64 {
             axes,
             angle,
         } => {
-            let (s, c) = angle.sin_cos();
-            let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-            (u / axes[0]).powi(2) + (v / axes[1]).powi(2) - 1.0
+            let q = EllipseFrame::new(*center, *axes, *angle).to_unit(p);
+            q[0].powi(2) + q[1].powi(2) - 1.0
         }
         Geometry::Box { lo, hi } => {
             let m = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];

@@ -14,12 +14,12 @@ pub fn outline(g: &Geometry) -> Vec<(f64, f64)> {
             axes,
             angle,
         } => {
-            let (s, c) = angle.sin_cos();
+            let frame = tgx_problem::plane::EllipseFrame::new(*center, *axes, *angle);
             (0..64)
                 .map(|k| {
                     let th = 2.0 * std::f64::consts::PI * k as f64 / 64.0;
-                    let (a, b) = (axes[0] * th.cos(), axes[1] * th.sin());
-                    (center[0] + c * a - s * b, center[1] + s * a + c * b)
+                    let p = frame.from_unit([th.cos(), th.sin()]);
+                    (p[0], p[1])
                 })
                 .collect()
         }

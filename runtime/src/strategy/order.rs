@@ -18,6 +18,7 @@ use std::collections::BinaryHeap;
 
 use crate::tgraph::Geometry;
 
+use tgx_problem::plane::EllipseFrame;
 pub use tgx_problem::plane::{bbox, center, contains, orientation, phi};
 
 fn blocked(obstacles: &[Geometry], p: [f64; 2]) -> bool {
@@ -107,15 +108,8 @@ pub fn segment_meets(g: &Geometry, a: [f64; 2], b: [f64; 2]) -> bool {
             {
                 return false;
             }
-            let (sn, cs) = angle.sin_cos();
-            let local = |p: [f64; 2]| {
-                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-                [
-                    (cs * dx + sn * dy) / axes[0],
-                    (-sn * dx + cs * dy) / axes[1],
-                ]
-            };
-            let (qa, qb) = (local(a), local(b));
+            let frame = EllipseFrame::new(*center, *axes, *angle);
+            let (qa, qb) = (frame.to_unit(a), frame.to_unit(b));
             let d = [qb[0] - qa[0], qb[1] - qa[1]];
             let dd = d[0] * d[0] + d[1] * d[1];
             let s = if dd > 0.0 {

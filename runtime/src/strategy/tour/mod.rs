@@ -283,15 +283,9 @@ pub fn best_point(g: &Geometry, a: P, b: P) -> P {
                 return *center;
             }
             let (ax, ay) = (ax.max(1e-12 * ax.max(ay)), ay.max(1e-12 * ax.max(ay)));
-            let (s, c) = angle.sin_cos();
-            let to_u = |p: P| -> P {
-                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-                [(c * dx + s * dy) / ax, (-s * dx + c * dy) / ay]
-            };
-            let from_u = |u: P| -> P {
-                let (x, y) = (u[0] * ax, u[1] * ay);
-                [center[0] + c * x - s * y, center[1] + s * x + c * y]
-            };
+            let frame = tgx_problem::plane::EllipseFrame::new(*center, [ax, ay], *angle);
+            let to_u = |p: P| frame.to_unit(p);
+            let from_u = |u: P| frame.from_unit(u);
             let (ua, ub) = (to_u(a), to_u(b));
             // |ua + t (ub - ua)|² = 1.
             let d = [ub[0] - ua[0], ub[1] - ua[1]];
@@ -357,7 +351,7 @@ pub fn best_point(g: &Geometry, a: P, b: P) -> P {
                 let p = from_u([cs, sn]);
                 // p'(θ) and p''(θ) = -(p - centre)
                 let (tx, ty) = (-sn * ax, cs * ay);
-                let t = [c * tx - s * ty, s * tx + c * ty];
+                let t = frame.rotate([tx, ty]);
                 let pc = [p[0] - center[0], p[1] - center[1]];
                 let tt = t[0] * t[0] + t[1] * t[1];
                 let mut f = 0.0;
