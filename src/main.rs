@@ -77,8 +77,8 @@ enum Command {
         /// Mesh step in time units (about one collocation interval per step).
         #[arg(long)]
         step: Option<f64>,
-        /// Collocation scheme (default: piecewise-constant for sequenced,
-        /// trapezoidal for direct).
+        /// Collocation scheme (default: piecewise-constant; trapezoidal for
+        /// the direct strategy on models with cities).
         #[arg(long, value_enum)]
         scheme: Option<solve::SchemeArg>,
         /// SQP step acceptance.
@@ -93,8 +93,8 @@ enum Command {
         #[arg(long)]
         time_limit: Option<f64>,
         /// Mesh tolerance of models without cities (textbook optimal
-        /// control): refine until every interval's relative ODE defect is
-        /// at most this (default 1e-6).
+        /// control): refine until every interval's relative ODE defect and
+        /// integral quadrature error are at most this (default 1e-6).
         #[arg(long)]
         mesh_tol: Option<f64>,
         /// After the first verified route, spend up to this many seconds

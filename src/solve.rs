@@ -115,7 +115,7 @@ pub struct Args<'a> {
     pub line_search: LineSearchArg,
     pub nlp: NlpArg,
     pub time_limit: Option<f64>,
-    /// Mesh tolerance (largest relative ODE defect per interval) of the
+    /// Mesh tolerance (largest relative ODE defect or quadrature error per interval) of the
     /// direct strategy on models without set functionals.
     pub mesh_tol: Option<f64>,
     /// Seconds for re-solving neighbouring visiting orders after the first

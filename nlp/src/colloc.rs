@@ -142,6 +142,18 @@ fn lagrange(s: &[f64], vals: &[&[f64]], x: f64, out: &mut [f64]) {
     }
 }
 
+/// Quadrature weights of one mesh interval of unit length, by node offset
+/// from the interval's first node: what each scheme's integrals `Q` use
+/// (trapezoidal and piecewise-constant ½, ½; Hermite–Simpson ⅙, ⅔, ⅙;
+/// LGR its Radau weights, none at the interval's end).
+pub fn interval_weights(scheme: Scheme) -> Vec<f64> {
+    match scheme {
+        Scheme::Trapezoidal | Scheme::PiecewiseConstant => vec![0.5, 0.5],
+        Scheme::HermiteSimpson => vec![1.0 / 6.0, 4.0 / 6.0, 1.0 / 6.0],
+        Scheme::Radau { degree } => lgr(degree.max(1)).1.iter().map(|w| 0.5 * w).collect(),
+    }
+}
+
 pub(crate) fn grid(scheme: Scheme, intervals: &[f64]) -> Grid {
     let n = intervals.len();
     let mut tau = Vec::new();
@@ -423,6 +435,36 @@ fn clip_to_nodes(u: &mut [f64], nodes: &[&[f64]]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn interval_weights_are_the_grids_quadrature_per_interval() {
+        let lengths = [0.3, 0.5, 0.2];
+        for scheme in [
+            Scheme::Trapezoidal,
+            Scheme::HermiteSimpson,
+            Scheme::PiecewiseConstant,
+            Scheme::Radau { degree: 3 },
+        ] {
+            let g = grid(scheme, &lengths);
+            let w = interval_weights(scheme);
+            // Rebuild the merged node weights from the per-interval ones.
+            let mut want = vec![0.0; g.tau.len()];
+            for (k, &s) in lengths.iter().enumerate() {
+                for (l, wl) in w.iter().enumerate() {
+                    want[g.interval_nodes[k] + l] += s * wl;
+                }
+            }
+            for &(j, q) in &g.quad {
+                assert!(
+                    (q - want[j]).abs() < 1e-15,
+                    "{scheme:?} node {j}: {q} vs {}",
+                    want[j]
+                );
+            }
+            let total: f64 = g.quad.iter().map(|q| q.1).sum();
+            assert!((total - 1.0).abs() < 1e-14, "{scheme:?}");
+        }
+    }
 
     #[test]
     fn lgr_quadrature_is_exact_to_degree_2k_minus_2() {

@@ -99,8 +99,9 @@ pub struct Options {
     pub strategy: Strategy,
     /// Mesh step in time units (about one interval per step).
     pub step: f64,
-    /// Collocation scheme; `None`: piecewise-constant controls for the
-    /// sequenced strategy, trapezoidal for the direct one.
+    /// Collocation scheme; `None`: piecewise-constant controls, except for
+    /// the direct strategy with set functionals (trapezoidal; see
+    /// [`default_direct_scheme`]).
     pub scheme: Option<Scheme>,
     pub line_search: LineSearch,
     pub algorithm: Algorithm,
@@ -118,7 +119,8 @@ pub struct Options {
     /// Tolerances of the exact verification.
     pub verify: Tolerances,
     /// Mesh tolerance of the direct strategy on problems without set
-    /// functionals: the largest relative ODE defect of a mesh interval
+    /// functionals: the largest relative ODE defect or integral quadrature
+    /// error of a mesh interval
     /// ([`crate::strategy::DEFAULT_MESH_TOL`]).
     pub mesh_tol: f64,
     /// Called after every NLP iteration of every stage (progress lines).
@@ -211,6 +213,22 @@ pub struct Polish {
     pub sequenced_objective: f64,
 }
 
+/// The Hermite–Simpson re-solve of a verified piecewise-constant answer
+/// (`Report::scheme_trial`).
+#[derive(Clone, Debug)]
+pub struct SchemeTrial {
+    pub scheme: Scheme,
+    /// Exact objective of the re-solve (`None`: it failed, with `error`).
+    pub objective: Option<f64>,
+    pub verified: bool,
+    pub secs: f64,
+    /// The re-solve replaced the piecewise-constant answer.
+    pub kept: bool,
+    pub error: Option<String>,
+    /// Exact objective of the piecewise-constant answer.
+    pub first_objective: f64,
+}
+
 /// The answer of a reformulated job judged against the model as written.
 #[derive(Clone, Debug)]
 pub struct Judged {
@@ -233,6 +251,9 @@ pub struct Report {
     /// Order moves (`Options::improve`).
     pub moves: Option<(MoveLog, Duration)>,
     pub polish: Option<Polish>,
+    /// The Hermite–Simpson re-solve of a default (piecewise-constant)
+    /// direct answer ([`second_scheme`]).
+    pub scheme_trial: Option<SchemeTrial>,
     pub wall: Duration,
     /// Where [`Report::wall`] went: presolve, the strategy's phases (of
     /// the first solve; `--improve` and `--polish` are one phase each),
@@ -394,6 +415,7 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
     };
     let mut moves = None;
     let mut polish = None;
+    let mut scheme_trial = None;
     let (outcome, order) = match strategy {
         Strategy::Sequenced | Strategy::Auto => {
             let mut o = SequencedOptions {
@@ -430,10 +452,21 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
             (out, r.order)
         }
         Strategy::Direct => {
-            let o = direct_options(opts, opts.scheme.unwrap_or(Scheme::Trapezoidal));
-            let r = solve_direct_seeded(problem, &o, opts.step, DIRECT_SPEED_FRACTION)?;
-            timings.merge(&r.0.timings);
-            r
+            let scheme = opts
+                .scheme
+                .unwrap_or_else(|| default_direct_scheme(problem));
+            let o = direct_options(opts, scheme);
+            let (mut out, order) =
+                solve_direct_seeded(problem, &o, opts.step, DIRECT_SPEED_FRACTION)?;
+            timings.merge(&out.timings);
+            if opts.scheme.is_none() && scheme == Scheme::PiecewiseConstant && out.report.verified {
+                let t = Instant::now();
+                let (o2, trial) = second_scheme(problem, out, opts, start.elapsed());
+                timings.since(Phase::Polish, t);
+                out = o2;
+                scheme_trial = Some(trial);
+            }
+            (out, order)
         }
     };
     let judged = match &job.judge {
@@ -462,6 +495,7 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
         judged,
         moves,
         polish,
+        scheme_trial,
         wall: start.elapsed(),
         timings,
         verdict: Verdict::NotVerified,
@@ -506,6 +540,24 @@ fn judge_verdict(sol: &Solution, rep: &crate::verify::Report) -> (Verdict, Optio
 }
 
 /// Options of the direct strategy from the pipeline's.
+/// The direct strategy's scheme when the user names none: piecewise-constant
+/// controls for a problem without set functionals (a textbook optimal
+/// control problem): the zero-order hold a vehicle executes, with no
+/// interpolant between the nodes for the NLP to exploit. Trapezoidal
+/// controls were the default until catalyst mixing (a singular arc) and
+/// the hanging chain (an integral constraint) showed the interior point
+/// using the trapezoidal rule's blind spot, a control alternating from node
+/// to node, to reach objectives the controls do not achieve (exit 3 after
+/// ten refinement passes); piecewise-constant verifies both at their
+/// optima. The smoothed set functionals keep the trapezoidal rule.
+pub fn default_direct_scheme(problem: &Problem) -> Scheme {
+    if problem.functionals.is_empty() {
+        Scheme::PiecewiseConstant
+    } else {
+        Scheme::Trapezoidal
+    }
+}
+
 fn direct_options(opts: &Options, scheme: Scheme) -> DirectOptions {
     let mut o = DirectOptions::default();
     o.solve.verbose = opts.verbose;
@@ -517,6 +569,92 @@ fn direct_options(opts: &Options, scheme: Scheme) -> DirectOptions {
     o.verify = opts.verify.clone();
     o.mesh_tol = opts.mesh_tol;
     o
+}
+
+/// A verified default (piecewise-constant) direct answer re-solved with
+/// Hermite–Simpson collocation from it, on its final mesh: a smooth
+/// control (Bryson–Denham, the brachistochrone) is represented to fourth
+/// order instead of first (Bryson–Denham 4.00347 → 4.0000000), while a
+/// problem whose Hermite–Simpson transcription the interior point exploits
+/// (catalyst mixing's singular arc, the hanging chain) fails the exact
+/// check and keeps the piecewise-constant answer. Both objectives are
+/// those the controls achieve (exact verification), so the comparison is
+/// between two flyable controls. The re-solve gets the first answer's
+/// time (at least 0.5 s) within the remaining time limit.
+fn second_scheme(
+    problem: &Problem,
+    first: Outcome,
+    opts: &Options,
+    spent: Duration,
+) -> (Outcome, SchemeTrial) {
+    let scheme = Scheme::HermiteSimpson;
+    let mut o = direct_options(opts, scheme);
+    let limit = o.solve.time_limit.unwrap_or(Duration::MAX);
+    let cap = first
+        .stages
+        .iter()
+        .map(|s| s.wall)
+        .sum::<Duration>()
+        .max(Duration::from_millis(500));
+    o.solve.time_limit = Some(cap.min(limit.saturating_sub(spent)));
+    if let Some(ph) = first.solution.phases.first() {
+        let span = ph.tf - ph.t0;
+        let intervals: Vec<f64> = ph
+            .interval_nodes
+            .windows(2)
+            .map(|w| (ph.t[w[1]] - ph.t[w[0]]) / span)
+            .collect();
+        if span > 0.0 && !intervals.is_empty() {
+            o.solve.mesh = vec![crate::Mesh { intervals }];
+        }
+    }
+    o.step = None;
+    o.solve.guess = crate::Guess::Solution(Box::new(first.solution.clone()));
+    o.solve.times_guess = None;
+    o.solve.statics_guess = None;
+    let t = Instant::now();
+    let r = crate::strategy::solve_direct(problem, &o);
+    let secs = t.elapsed().as_secs_f64();
+    let first_objective = first.report.objective;
+    match r {
+        Ok(mut second) => {
+            let kept = second.report.verified
+                && second.report.objective
+                    < first_objective - 1e-9 * first_objective.abs().max(1.0);
+            let trial = SchemeTrial {
+                scheme,
+                objective: Some(second.report.objective),
+                verified: second.report.verified,
+                secs,
+                kept,
+                error: None,
+                first_objective,
+            };
+            if kept {
+                let mut timings = first.timings.clone();
+                timings.merge(&second.timings);
+                second.timings = timings;
+                let mut stages = first.stages;
+                stages.append(&mut second.stages);
+                second.stages = stages;
+                (second, trial)
+            } else {
+                (first, trial)
+            }
+        }
+        Err(e) => (
+            first,
+            SchemeTrial {
+                scheme,
+                objective: None,
+                verified: false,
+                secs,
+                kept: false,
+                error: Some(e.to_string()),
+                first_objective,
+            },
+        ),
+    }
 }
 
 /// The direct polish of a verified sequenced answer: kept when it verifies
@@ -598,7 +736,7 @@ pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
     if r.outcome.stages.iter().any(|s| s.mesh_error.is_some()) {
         for (k, s) in r.outcome.stages.iter().enumerate() {
             out.push(format!(
-                "mesh pass {k}: {} intervals, largest relative ODE defect {}, objective {:.9} ({}), {:.3} s",
+                "mesh pass {k}: {} intervals, largest discretisation error {}, objective {:.9} ({}), {:.3} s",
                 s.intervals,
                 s.mesh_error.map_or("-".to_string(), |e| format!("{e:.2e}")),
                 s.exact_objective,
@@ -628,6 +766,27 @@ pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
                     "sequenced answer kept"
                 }
             ),
+        });
+    }
+    if let Some(p) = &r.scheme_trial {
+        let name = crate::discrete::scheme_str(p.scheme).replace('_', "-");
+        // In the model's sense, as the summary line prints it.
+        let sense = if job.maximize { -1.0 } else { 1.0 };
+        out.push(match p.objective {
+            None => format!(
+                "{name} re-solve: {}; piecewise-constant answer kept",
+                p.error.as_deref().unwrap_or("no answer")
+            ),
+            Some(obj) => {
+                format!(
+                "{name} re-solve: objective {:.9} ({}) vs piecewise-constant {:.9}, {:.2} s: {}",
+                sense * obj,
+                if p.verified { "verified" } else { "NOT verified" },
+                sense * p.first_objective,
+                p.secs,
+                if p.kept { "kept" } else { "piecewise-constant answer kept" }
+            )
+            }
         });
     }
     if let Some(j) = &r.judged {

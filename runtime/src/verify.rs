@@ -393,7 +393,7 @@ fn clip(iv: &[(f64, f64)], w: Option<(f64, f64)>) -> Vec<(f64, f64)> {
 }
 
 /// Composite 5-point Gauss–Legendre of `f` over `[a, b]` split at `cuts`.
-fn quad(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, cells: usize) -> f64 {
+pub(crate) fn quad(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, cells: usize) -> f64 {
     if b <= a {
         return 0.0;
     }

@@ -15,6 +15,7 @@ pub mod guess;
 mod implicit;
 pub mod moves;
 pub mod order;
+pub mod periodic;
 pub mod refine;
 mod rows;
 pub mod sequenced;
@@ -54,11 +55,13 @@ pub struct DirectOptions {
     pub step: Option<f64>,
     /// Mesh refinement passes for a problem without set functionals
     /// ([`refine`]): while the answer does not verify, the intervals whose
-    /// ODE defect or between-node bound violation fails are split and the
+    /// ODE defect, quadrature error or between-node bound violation fails
+    /// are split and the
     /// problem is re-solved from the last answer.
     pub mesh_passes: usize,
     /// Mesh tolerance for a problem without set functionals: refinement
-    /// passes continue until every interval's relative ODE defect is at
+    /// passes continue until every interval's relative ODE defect and
+    /// quadrature error are at
     /// most this (and the answer verifies), or `mesh_passes` run out.
     pub mesh_tol: f64,
 }
@@ -91,8 +94,8 @@ pub struct Stage {
     pub wall: Duration,
     /// Mesh intervals over all phases.
     pub intervals: usize,
-    /// Largest relative ODE defect of a mesh interval, where the stage
-    /// estimated it ([`refine::interval_errors`]).
+    /// Largest discretisation error (relative ODE defect or quadrature
+    /// error) of a mesh interval, where the stage estimated it ([`refine::interval_errors`]).
     pub mesh_error: Option<f64>,
 }
 
@@ -284,7 +287,10 @@ fn judged_solve(
     let t = std::time::Instant::now();
     let sol = solve(model, so);
     let t = timings.since(phase, t);
-    let sol = sol?;
+    let mut sol = sol?;
+    // Angle controls: node values a whole number of turns apart are the
+    // same NLP point but not the same interpolant (`periodic`).
+    periodic::unwrap(problem, &periodic::periods(problem), &mut sol);
     // A trajectory the verifier cannot evaluate (a domain error or a
     // non-finite value somewhere between the nodes) is an unverified
     // answer with the reason, not a lost solve.
@@ -488,7 +494,10 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
                     .filter(|h| *h > 0.0 && span > 0.0)
                     .map_or(0, |h| (span / h).ceil().min(4000.0) as usize);
                 let errors = refine::interval_errors(problem, ph, &sol.statics)?;
-                let worst = errors.iter().map(|e| e.defect).fold(0.0, f64::max);
+                let worst = errors
+                    .iter()
+                    .map(refine::IntervalError::discretisation)
+                    .fold(0.0, f64::max);
                 if let Some(st) = stages.last_mut() {
                     st.mesh_error = Some(worst);
                 }
@@ -549,6 +558,10 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
         last = Some((sol, report));
         let Some(mesh) = next else { break };
         so.mesh = vec![mesh];
+        // A converged answer on a finer mesh is close to the next one: the
+        // interior point starts near its end of the barrier path instead
+        // of walking it again from μ = 0.1.
+        so.mu_init = (converged && std::env::var_os("TGX_COLD").is_none()).then_some(1e-6);
         so.guess = Guess::Solution(Box::new(prev));
         so.times_guess = None;
         so.statics_guess = None;

@@ -2,8 +2,10 @@
 //! ODE defect of the scheme's own trajectory (an RK4 integration of its
 //! control interpolant from the interval's start state against its end
 //! state, as in Betts' and GPOPS-II's error estimates) and the largest
-//! violation of a state, control or path bound between the nodes; the
-//! intervals that fail are split.
+//! violation of a state, control or path bound between the nodes, and the
+//! error of the scheme's quadrature of each integral `Q` (running costs,
+//! integral constraints) against the exact integral of the same
+//! trajectory; the intervals that fail are split.
 //!
 //! Used by the direct strategy on models without set functionals (textbook
 //! optimal control problems), where the smoothing continuation has nothing
@@ -13,12 +15,26 @@ use crate::model::EvalError;
 use crate::tgraph::Problem;
 use crate::{Mesh, PhaseSolution};
 
-/// Per interval: the relative ODE defect and the largest scaled bound
-/// violation between the nodes (0 when every bound holds).
+/// Per interval: the relative ODE defect, the largest scaled bound
+/// violation between the nodes (0 when every bound holds) and the largest
+/// quadrature error of an integral.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IntervalError {
     pub defect: f64,
     pub violation: f64,
+    /// Over the problem's integrals: `n · |scheme's quadrature − exact
+    /// integral|` on this interval, relative to `1 + |Q|` (`n` intervals:
+    /// when every interval is within a tolerance, so is the whole
+    /// integral, which the verifier compares with the NLP's).
+    pub quadrature: f64,
+}
+
+impl IntervalError {
+    /// The error refinement drives down: the ODE defect or the quadrature
+    /// error, whichever is larger.
+    pub fn discretisation(&self) -> f64 {
+        self.defect.max(self.quadrature)
+    }
 }
 
 /// RK4 substeps per interval for the defect.
@@ -64,7 +80,10 @@ pub fn interval_errors(
         }
     }
     let times: Vec<f64> = ph.interval_nodes.iter().map(|&k| ph.t[k]).collect();
-    let mut out = Vec::with_capacity(times.len().saturating_sub(1));
+    let weights = crate::colloc::interval_weights(ph.scheme);
+    let n_int = times.len().saturating_sub(1);
+    let mut q_one = [0.0];
+    let mut out = Vec::with_capacity(n_int);
     let mut f = vec![0.0; nx];
     let mut ks = vec![vec![0.0; nx]; 4];
     // The RK4 stage state, reused across stages and intervals.
@@ -77,6 +96,7 @@ pub fn interval_errors(
             out.push(IntervalError {
                 defect: 0.0,
                 violation: 0.0,
+                quadrature: 0.0,
             });
             continue;
         }
@@ -130,7 +150,51 @@ pub fn interval_errors(
                 }
             }
         }
-        out.push(IntervalError { defect, violation });
+        // Quadrature: the scheme's weights on its own node values against
+        // Gauss–Legendre of the interpolated trajectory.
+        let n0 = ph.interval_nodes[out.len()];
+        let mut quadrature = 0.0f64;
+        for ((_, q), &total) in problem.integrals.iter().zip(&ph.integrals) {
+            let mut scheme_q = 0.0;
+            for (l, w) in weights.iter().enumerate() {
+                let j = n0 + l;
+                let (Some(x), Some(u), Some(&t)) = (ph.x.get(j), ph.u.get(j), ph.t.get(j)) else {
+                    continue;
+                };
+                v[..nx].copy_from_slice(x);
+                v[nx..nx + nu].copy_from_slice(u);
+                v[nx + nu..nx + nu + np].copy_from_slice(statics);
+                v[nv - 1] = t;
+                q.kernel.eval(&v, &q.params, &mut q_one)?;
+                scheme_q += h * w * q_one[0];
+            }
+            let mut err = None;
+            let exact = crate::verify::quad(
+                |t| {
+                    point(t, None, &mut v);
+                    match q.kernel.eval(&v, &q.params, &mut q_one) {
+                        Ok(()) => q_one[0],
+                        Err(e) => {
+                            err.get_or_insert(e);
+                            0.0
+                        }
+                    }
+                },
+                a,
+                b,
+                1,
+            );
+            if let Some(e) = err {
+                return Err(e);
+            }
+            quadrature =
+                quadrature.max(n_int as f64 * (scheme_q - exact).abs() / (1.0 + total.abs()));
+        }
+        out.push(IntervalError {
+            defect,
+            violation,
+            quadrature,
+        });
     }
     Ok(out)
 }
@@ -161,8 +225,8 @@ pub fn refined(ph: &PhaseSolution, errors: &[IntervalError], rule: &RefineRule) 
     let mut split = false;
     for (w, e) in times.windows(2).zip(errors) {
         let frac = (w[1] - w[0]) / span;
-        let by_defect = if e.defect > rule.defect {
-            (e.defect / rule.defect).cbrt().ceil() as usize
+        let by_defect = if e.discretisation() > rule.defect {
+            (e.discretisation() / rule.defect).cbrt().ceil() as usize
         } else {
             1
         };
