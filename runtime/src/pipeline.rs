@@ -631,7 +631,7 @@ fn second_scheme(
                 first_objective,
             };
             if kept {
-                let mut timings = first.timings.clone();
+                let mut timings = first.timings;
                 timings.merge(&second.timings);
                 second.timings = timings;
                 let mut stages = first.stages;

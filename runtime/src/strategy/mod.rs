@@ -561,7 +561,7 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
         // A converged answer on a finer mesh is close to the next one: the
         // interior point starts near its end of the barrier path instead
         // of walking it again from μ = 0.1.
-        so.mu_init = (converged && std::env::var_os("TGX_COLD").is_none()).then_some(1e-6);
+        so.mu_init = converged.then_some(1e-6);
         so.guess = Guess::Solution(Box::new(prev));
         so.times_guess = None;
         so.statics_guess = None;
