@@ -154,8 +154,10 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
             );
             let (h_fail, h_figures) = hamiltonian_failure(&v, hamiltonian);
             eprintln!("{line}; {h_figures}");
-            // The default scheme of these (direct-strategy) models is trapezoidal.
-            let gap = gaps.iter().any(|g| g == scheme.unwrap_or("trapezoidal"));
+            // The default scheme of these (direct-strategy, no cities)
+            // models is piecewise-constant (then a Hermite-Simpson re-solve
+            // kept only when it verifies better).
+            let gap = gaps.iter().any(|g| g == scheme.unwrap_or("piecewise-constant"));
             let verified = v["verified"] == true;
             // Better than the optimum (below it when minimising, above
             // when maximising) by more than the tolerance: exploited.
