@@ -38,8 +38,19 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
+/// The cities' shape and dwell.
+#[derive(Clone, Copy)]
+enum Cities {
+    /// Semi-axes 0.25–0.6, aspect 0.5–1, dwell 0.1–2 s.
+    Mixed,
+    /// Long and narrow (semi-axes 0.35–0.5, aspect 0.4–0.6), dwell
+    /// 1.6–2 s: the vehicle sweeps along the city during its dwell and
+    /// between nodes bulges out of it.
+    Narrow,
+}
+
 /// `n` cities and `m` zones in a 10 × 10 square.
-fn generate(seed: u64, n: usize, m: usize) -> Instance {
+fn generate(seed: u64, n: usize, m: usize, kind: Cities) -> Instance {
     let mut r = Lcg(seed);
     let depot = [r.range(1.0, 9.0), r.range(1.0, 9.0)];
     let mut centers: Vec<[f64; 2]> = Vec::new();
@@ -49,14 +60,18 @@ fn generate(seed: u64, n: usize, m: usize) -> Instance {
             centers.push(c);
         }
     }
+    let (size, aspect, dwell) = match kind {
+        Cities::Mixed => ((0.25, 0.6), (0.5, 1.0), (0.1, 2.0)),
+        Cities::Narrow => ((0.35, 0.5), (0.4, 0.6), (1.6, 2.0)),
+    };
     let axes: Vec<[f64; 2]> = (0..n)
         .map(|_| {
-            let a = r.range(0.25, 0.6);
-            [a, r.range(0.5, 1.0) * a]
+            let a = r.range(size.0, size.1);
+            [a, r.range(aspect.0, aspect.1) * a]
         })
         .collect();
     let angle: Vec<f64> = (0..n).map(|_| r.range(0.0, std::f64::consts::PI)).collect();
-    let tau: Vec<f64> = (0..n).map(|_| r.range(0.1, 2.0)).collect();
+    let tau: Vec<f64> = (0..n).map(|_| r.range(dwell.0, dwell.1)).collect();
     let (mut oc, mut oa): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (Vec::new(), Vec::new());
     let mut tries = 0;
     while oc.len() < m && tries < 100_000 {
@@ -132,11 +147,15 @@ fn solve(name: &str, inst: &Instance) -> serde_json::Value {
     serde_json::from_str(&text).expect("solution.json parses")
 }
 
-fn check(seed: u64, n: usize, m: usize) {
-    let inst = generate(seed, n, m);
+fn check(seed: u64, n: usize, m: usize, kind: Cities) {
+    let inst = generate(seed, n, m, kind);
     let zones = inst.json["obs_center"].as_array().map_or(0, Vec::len);
     assert!(zones >= m / 2, "the generator placed only {zones} zones");
-    let name = format!("s{seed}_n{n}_z{zones}");
+    let tag = match kind {
+        Cities::Mixed => "",
+        Cities::Narrow => "_narrow",
+    };
+    let name = format!("s{seed}_n{n}_z{zones}{tag}");
     let v = solve(&name, &inst);
     assert_eq!(v["verified"], true, "{name}");
     assert_eq!(v["status"], "optimal", "{name}");
@@ -167,15 +186,26 @@ fn check(seed: u64, n: usize, m: usize) {
 
 #[test]
 fn ten_cities_among_twenty_zones() {
-    check(11, 10, 20);
+    check(11, 10, 20, Cities::Mixed);
 }
 
 #[test]
 fn eight_cities_among_sixteen_zones() {
-    check(23, 8, 16);
+    check(23, 8, 16, Cities::Mixed);
 }
 
 #[test]
 fn twelve_cities_among_twenty_four_zones() {
-    check(37, 12, 24);
+    check(37, 12, 24, Cities::Mixed);
+}
+
+/// Long dwells in long, narrow cities: the dwell rows hold the nodes
+/// inside, the route between them leaves the city, and `T[C[i]]` falls
+/// short. The repair tightens only the members that left, by the depth of
+/// the excursion (runtime/src/strategy/sequenced.rs `dwell_excursions`);
+/// a global margin multiplied per failing dwell once pushed every dwell to
+/// its city's centre (n160_z24: 460 -> 710, unverified).
+#[test]
+fn fourteen_narrow_cities_with_long_dwells() {
+    check(41, 14, 10, Cities::Narrow);
 }

@@ -157,7 +157,9 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
             // The default scheme of these (direct-strategy, no cities)
             // models is piecewise-constant (then a Hermite-Simpson re-solve
             // kept only when it verifies better).
-            let gap = gaps.iter().any(|g| g == scheme.unwrap_or("piecewise-constant"));
+            let gap = gaps
+                .iter()
+                .any(|g| g == scheme.unwrap_or("piecewise-constant"));
             let verified = v["verified"] == true;
             // Better than the optimum (below it when minimising, above
             // when maximising) by more than the tolerance: exploited.

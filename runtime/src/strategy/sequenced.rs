@@ -190,8 +190,8 @@ enum RowKind {
     Path,
     /// `φ >= margin` of forbidden member `(family, member)`.
     Forbid(usize, usize),
-    /// `φ <= -margin` of the visited city.
-    City,
+    /// `φ <= -margin` of the visited city member `(family, member)`.
+    City(usize, usize),
 }
 
 /// Margins the driver tightens when the exact verifier finds violations
@@ -206,6 +206,10 @@ pub struct Margins {
     pub forbid_member: BTreeMap<(usize, usize), f64>,
     /// Visited cities are held at `φ <= -city` during their dwell.
     pub city: f64,
+    /// Extra margin of single city members `(family, member)`, on top of
+    /// `city`: a dwell that leaves its city between nodes tightens that
+    /// member only, by the depth of the excursion.
+    pub city_member: BTreeMap<(usize, usize), f64>,
     /// Inequality rows of the problem's path functions are tightened by
     /// `path · (1 + |bound|)` at each finite bound.
     pub path: f64,
@@ -221,6 +225,16 @@ impl Margins {
                 .copied()
                 .unwrap_or(0.0)
     }
+
+    /// The margin city member `(family, member)` is held at in its dwell.
+    pub fn city_of(&self, family: usize, member: usize) -> f64 {
+        self.city
+            + self
+                .city_member
+                .get(&(family, member))
+                .copied()
+                .unwrap_or(0.0)
+    }
 }
 
 impl Default for Margins {
@@ -229,6 +243,7 @@ impl Default for Margins {
             forbid: 1e-4,
             forbid_member: BTreeMap::new(),
             city: 1e-4,
+            city_member: BTreeMap::new(),
             path: 1e-6,
         }
     }
@@ -450,7 +465,7 @@ impl<'a> SequencedModel<'a> {
                         plo.push(f64::NEG_INFINITY);
                         phi.push(0.0);
                         pnames.push(format!("inside {} (edge {})", fam.member_name(m), e + 1));
-                        pkinds.push(RowKind::City);
+                        pkinds.push(RowKind::City(f, m));
                     }
                     bounds.push(rows);
                 } else {
@@ -461,7 +476,7 @@ impl<'a> SequencedModel<'a> {
                     plo.push(f64::NEG_INFINITY);
                     phi.push(0.0);
                     pnames.push(format!("inside {}", fam.member_name(m)));
-                    pkinds.push(RowKind::City);
+                    pkinds.push(RowKind::City(f, m));
                 }
                 window = mem.window;
             }
@@ -712,7 +727,7 @@ impl Model for SequencedModel<'_> {
         for (r, kind) in ph.row_kind.iter().enumerate() {
             match kind {
                 RowKind::Forbid(f, mi) => lo[r] = m.forbid_of(*f, *mi),
-                RowKind::City => hi[r] = -m.city,
+                RowKind::City(f, mi) => hi[r] = -m.city_of(*f, *mi),
                 RowKind::Path if lo[r] < hi[r] => {
                     if lo[r].is_finite() {
                         lo[r] = tighten(lo[r], m.path);
@@ -928,12 +943,61 @@ fn repairable(problem: &Problem, report: &Report) -> bool {
     any
 }
 
+/// The largest total margin a city member is held at in its dwell: at
+/// `φ <= -0.5` an ellipse's label stays within 0.71 of its semi-axes, so the
+/// set the dwell rows leave is never empty.
+const CITY_MARGIN_MAX: f64 = 0.5;
+
+/// Per dwell phase whose trajectory leaves its city between nodes: the
+/// member and the largest value of its set function over the phase (`> 0`,
+/// outside), sampled at 8 points per collocation interval. Phase `2j + 1`
+/// of the solution is the dwell in `order[j]`.
+fn dwell_excursions(
+    problem: &Problem,
+    order: &[(usize, usize)],
+    sol: &Solution,
+) -> Vec<((usize, usize), f64)> {
+    use crate::verify::{SolutionTrajectory, Trajectory};
+    const SUB: usize = 8;
+    let traj = SolutionTrajectory { solution: sol };
+    let mut v = vec![0.0; problem.nv()];
+    let mut out = Vec::new();
+    for (j, &(f, m)) in order.iter().enumerate() {
+        let Some(ph) = sol.phases.get(2 * j + 1) else {
+            continue;
+        };
+        let (fam, mut o) = (&problem.sets[f], [0.0]);
+        let mut worst = f64::NEG_INFINITY;
+        for w in ph.t.windows(2) {
+            // Interior points only: the nodes are held by the dwell rows
+            // (and the phase's last node is the next phase's first).
+            for i in 1..SUB {
+                traj.point(w[0] + (w[1] - w[0]) * i as f64 / SUB as f64, &mut v);
+                if fam.phi.eval(&v, &fam.members[m].params, &mut o).is_ok() && o[0].is_finite() {
+                    worst = worst.max(o[0]);
+                }
+            }
+        }
+        if worst > 0.0 {
+            out.push(((f, m), worst));
+        }
+    }
+    out
+}
+
 /// Tightens the margins behind the failed checks of `report`; returns
 /// whether the mesh should be refined as well (a dynamics failure, or a
-/// failure no margin addresses).
-fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
+/// failure no margin addresses). `excursions` (of [`dwell_excursions`])
+/// size the repair of a dwell that falls short.
+fn repair(
+    problem: &Problem,
+    report: &Report,
+    margins: &mut Margins,
+    excursions: &[((usize, usize), f64)],
+) -> bool {
     use crate::verify::CheckKind;
     let mut refine = false;
+    let mut short_dwell = false;
     for c in report.failures() {
         let excess = super::excess(c);
         match c.kind {
@@ -962,8 +1026,9 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
             }
             CheckKind::Endpoint { row } if problem.endpoint.names.get(row).is_some() => {
                 // A functional's constraint falls short: the label left a
-                // city between nodes during a dwell.
-                margins.city = (margins.city * 10.0).max(1e-3);
+                // city between nodes during a dwell (handled once below,
+                // however many constraints fail).
+                short_dwell = true;
             }
             CheckKind::Dynamics
             | CheckKind::Achieved
@@ -971,6 +1036,22 @@ fn repair(problem: &Problem, report: &Report, margins: &mut Margins) -> bool {
             | CheckKind::StateBound { .. }
             | CheckKind::ControlBound { .. }
             | CheckKind::Evaluation => refine = true,
+        }
+    }
+    if short_dwell {
+        if excursions.is_empty() {
+            margins.city = (margins.city * 10.0).clamp(1e-3, CITY_MARGIN_MAX);
+        }
+        // The nodes sit at `φ = -held`, the route between them reaches
+        // `depth`: held at a little more than the bulge `depth + held`, the
+        // same mesh keeps it inside. Only the members that left are
+        // tightened (a global margin, once multiplied per failing
+        // constraint, reached φ <= -1: the centre of every city, n160_z24
+        // 460 -> 710).
+        for &((f, m), depth) in excursions {
+            let target = (1.25 * (depth + margins.city_of(f, m)) + 1e-4).min(CITY_MARGIN_MAX);
+            let extra = margins.city_member.entry((f, m)).or_insert(0.0);
+            *extra = extra.max(target - margins.city);
         }
     }
     refine
@@ -1253,7 +1334,14 @@ pub fn solve_sequenced(
                     sticky.insert((family, member));
                 }
             }
-            if repair(problem, report, &mut margins) {
+            let excursions = last
+                .as_ref()
+                .map(|(sol, _)| dwell_excursions(problem, &order, sol))
+                .unwrap_or_default();
+            if opts.solve.verbose && !excursions.is_empty() {
+                eprintln!("sequenced: dwells leaving their city between nodes (member, max phi): {excursions:?}");
+            }
+            if repair(problem, report, &mut margins, &excursions) {
                 refine *= 1.5;
             }
         }
