@@ -141,7 +141,11 @@ impl Args<'_> {
             line_search: self.line_search.get(),
             algorithm: self.nlp.get(),
             time_limit: self.time_limit.map(Duration::from_secs_f64),
-            improve: self.improve.map(Duration::from_secs_f64),
+            improve: match self.improve {
+                None => pipeline::Improve::Auto,
+                Some(s) if s <= 0.0 => pipeline::Improve::Off,
+                Some(s) => pipeline::Improve::Budget(Duration::from_secs_f64(s)),
+            },
             polish: self.polish,
             verbose: self.log,
             mesh_tol: self.mesh_tol.unwrap_or(d.mesh_tol),

@@ -270,6 +270,7 @@ fn solution_json_and_the_log_say_where_the_time_went() {
         .arg("--out")
         .arg(&out)
         .arg("--log")
+        .args(["--improve", "0"])
         .output()
         .expect("run tgxc");
     assert_eq!(o.status.code(), Some(0));
@@ -302,5 +303,52 @@ fn solution_json_and_the_log_say_where_the_time_went() {
     assert_eq!(solves("nlp") + solves("repair"), stages);
     let wall = solver["wall_s"].as_f64().unwrap();
     assert!(sum <= wall + 1e-9, "timings sum {sum} > wall {wall}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Without `--improve`, two visits get the default order moves: a budget
+/// of NLP iterations, said in the log and timed in `solution.json`; with
+/// `--order` they do not run.
+#[test]
+fn default_order_moves_run_within_an_iteration_budget() {
+    let out = tmp("default-moves");
+    let dir = root().join("tests/models/solve");
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(dir.join("dwell.tgx"))
+        .arg("--data")
+        .arg(dir.join("two.json"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run tgxc");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("order moves: ") && l.contains("re-solved"))
+        .unwrap_or_else(|| panic!("no order-moves line in {stdout}"));
+    assert!(
+        line.contains("of a default budget of 200 NLP iterations"),
+        "{line}"
+    );
+    assert!(line.contains("stopped: "), "{line}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    assert!(v["solver"]["timings"]["improve"]["count"].as_u64() == Some(1));
+    let out = tmp("default-moves-order");
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(dir.join("dwell.tgx"))
+        .arg("--data")
+        .arg(dir.join("two.json"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--order", "C[2],C[1]"])
+        .output()
+        .expect("run tgxc");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    assert!(!stdout.contains("order moves"), "{stdout}");
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 use crate::model::EvalError;
 use crate::output::{failure_summary, status_str, write_all, OutputError, RunInfo, Written};
 use crate::strategy::guess::infer_hints;
-use crate::strategy::moves::{improve_order, MoveLog};
+use crate::strategy::moves::{improve_order, MoveLimits, MoveLog};
 use crate::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use crate::strategy::{
     polish_direct, solve_direct_seeded, DirectOptions, Outcome, Phase, StrategyError, Timings,
@@ -70,6 +70,26 @@ const DIRECT_SPEED_FRACTION: f64 = 0.7;
 /// Objective magnitude beyond which an unconverged solve is reported as
 /// diverging (an unbounded problem) rather than as a limit reached.
 pub const DIVERGENCE: f64 = 1e8;
+
+/// Whether and how long the sequenced strategy re-solves neighbouring
+/// visiting orders after its first verified route
+/// ([`crate::strategy::moves`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Improve {
+    /// No order moves.
+    Off,
+    /// The default: first-improvement moves within
+    /// [`crate::strategy::moves::AUTO_ITERATION_FACTOR`] times the first
+    /// solve's NLP iterations, stopping after
+    /// [`crate::strategy::moves::AUTO_STALE_MOVES`] re-solves in a row
+    /// without improvement; not when the order is given, nor for fewer
+    /// than 2 or more than [`crate::strategy::moves::AUTO_MAX_VISITS`]
+    /// visits.
+    #[default]
+    Auto,
+    /// A wall-clock budget (`--improve S`).
+    Budget(Duration),
+}
 
 /// Which T-graph strategy solves the problem.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -109,9 +129,9 @@ pub struct Options {
     /// ([`DEFAULT_TIME_LIMIT_SEQUENCED`], [`DEFAULT_TIME_LIMIT_DIRECT`]).
     /// At the limit the best answer so far is kept, with an honest verdict.
     pub time_limit: Option<Duration>,
-    /// Budget for re-solving neighbouring visiting orders after the first
-    /// verified route (sequenced strategy).
-    pub improve: Option<Duration>,
+    /// Re-solving neighbouring visiting orders after the first verified
+    /// route (sequenced strategy, [`Improve`]).
+    pub improve: Improve,
     /// Polish a verified sequenced answer with the direct strategy.
     pub polish: bool,
     /// Print the NLP iteration log (standard error).
@@ -139,7 +159,7 @@ impl Default for Options {
             line_search: LineSearch::Filter,
             algorithm: Algorithm::Auto,
             time_limit: None,
-            improve: None,
+            improve: Improve::Auto,
             polish: false,
             verbose: false,
             verify: Tolerances::default(),
@@ -249,7 +269,7 @@ pub struct Report {
     /// With a reformulated job: the answer judged on the model as written.
     pub judged: Option<Judged>,
     /// Order moves (`Options::improve`).
-    pub moves: Option<(MoveLog, Duration)>,
+    pub moves: Option<(MoveLog, MoveLimits)>,
     pub polish: Option<Polish>,
     /// The Hermite–Simpson re-solve of a default (piecewise-constant)
     /// direct answer ([`second_scheme`]).
@@ -434,11 +454,28 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
             o.solve.algorithm = opts.algorithm;
             let mut r = solve_sequenced(problem, &o)?;
             timings.merge(&r.outcome.timings);
-            if let Some(budget) = opts.improve.filter(|b| !b.is_zero()) {
+            let limits = match opts.improve {
+                Improve::Budget(b) if !b.is_zero() => Some(MoveLimits::seconds(b)),
+                // A fixed order is the user's: not searched around.
+                Improve::Auto
+                    if opts.order.is_none()
+                        && (2..=crate::strategy::moves::AUTO_MAX_VISITS)
+                            .contains(&r.order.len()) =>
+                {
+                    let first: usize = r.outcome.stages.iter().map(|s| s.iterations).sum();
+                    let limit = opts.time_limit.unwrap_or(DEFAULT_TIME_LIMIT_SEQUENCED);
+                    Some(MoveLimits::auto(
+                        first,
+                        limit.saturating_sub(start.elapsed()),
+                    ))
+                }
+                _ => None,
+            };
+            if let Some(limits) = limits {
                 let t = Instant::now();
-                let (better, log) = improve_order(problem, &o, r, budget)?;
+                let (better, log) = improve_order(problem, &o, r, &limits)?;
                 timings.since(Phase::Improve, t);
-                moves = Some((log, budget));
+                moves = Some((log, limits));
                 r = better;
             }
             let mut out = r.outcome;
@@ -716,7 +753,7 @@ fn strip_controls(sol: &Solution, nu: usize) -> Solution {
 /// polish, the judgement of a reformulated job, the order.
 pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
     let mut out = Vec::new();
-    if let Some((log, budget)) = &r.moves {
+    if let Some((log, limits)) = &r.moves {
         for m in &log.improvements {
             out.push(format!(
                 "order moves: objective {:.9} after {:.2} s",
@@ -724,13 +761,14 @@ pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
             ));
         }
         out.push(format!(
-            "order moves: {} neighbouring order(s) re-solved in {:.2} s of a {} s budget, {} verified, {} improvement(s); stopped: {}",
+            "order moves: {} neighbouring order(s) re-solved in {:.2} s ({} NLP iterations) of {}, {} verified, {} improvement(s); stopped: {}",
             log.tried,
             log.secs,
-            budget.as_secs_f64(),
+            log.iterations,
+            limits.describe(),
             log.verified,
             log.improvements.len(),
-            log.stop.describe()
+            log.stop.describe(limits)
         ));
     }
     if r.outcome.stages.iter().any(|s| s.mesh_error.is_some()) {

@@ -10,7 +10,7 @@ use std::time::Duration;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use super::{detail_lines, solve, Error, Job, Options, Report, Strategy};
+use super::{detail_lines, solve, Error, Improve, Job, Options, Report, Strategy};
 use crate::tgraph::DataError;
 use crate::{Algorithm, Iterate, Progress, Scheme};
 
@@ -135,9 +135,13 @@ pub fn parse_binary_args(args: impl IntoIterator<Item = String>) -> Result<Binar
                 ))
             }
             "--improve" => {
-                opts.improve = Some(Duration::from_secs_f64(
-                    positive(it.next()).ok_or_else(|| bad("--improve needs S > 0"))?,
-                ))
+                opts.improve = match it.next().and_then(|s| s.parse::<f64>().ok()) {
+                    Some(s) if s == 0.0 => Improve::Off,
+                    Some(s) if s > 0.0 && s.is_finite() => {
+                        Improve::Budget(Duration::from_secs_f64(s))
+                    }
+                    _ => return Err(bad("--improve needs S >= 0 (0: no order moves)")),
+                }
             }
             "--strategy" => {
                 opts.strategy = match it.next().as_deref() {

@@ -7,8 +7,12 @@
 //! first, each through [`solve_sequenced`] (its own seeded guess, repairs
 //! and exact verification). A verified route with a smaller exact objective
 //! replaces the incumbent and the neighbourhood is rebuilt around it. The
-//! loop stops when the budget is spent or when every neighbour has been
-//! tried (a local optimum for these moves).
+//! loop stops when the budget is spent, when [`MoveLimits::stale`]
+//! re-solves in a row found nothing better, or when every neighbour has
+//! been tried (a local optimum for these moves). The budget is seconds
+//! (`--improve S`) or, by default, NLP iterations ([`MoveLimits::auto`]):
+//! counted in iterations, the default answer does not depend on the
+//! machine's load.
 //!
 //! The geometric length is only the ranking: the dynamics decide (a turn
 //! the double integrator must brake for can make a longer order faster), so
@@ -44,6 +48,8 @@ pub struct MoveLog {
     pub improvements: Vec<Improvement>,
     /// Whether every neighbour of the final order was tried.
     pub exhausted: bool,
+    /// NLP iterations the re-solves took.
+    pub iterations: usize,
     /// Why the search stopped.
     pub stop: MoveStop,
 }
@@ -54,10 +60,12 @@ pub enum MoveStop {
     /// Every neighbour of the final order was tried.
     #[default]
     Exhausted,
-    /// [`STALE_MOVES`] re-solves in a row found nothing better.
+    /// [`MoveLimits::stale`] re-solves in a row found nothing better.
     Stale,
     /// The budget ran out.
     Budget,
+    /// The iteration budget ([`MoveLimits::iterations`]) ran out.
+    Iterations,
     /// The first answer is not verified (nothing to improve on) or has
     /// fewer than two visits.
     NoIncumbent,
@@ -65,20 +73,88 @@ pub enum MoveStop {
 
 impl MoveStop {
     /// Words for the log line.
-    pub fn describe(self) -> String {
+    pub fn describe(self, limits: &MoveLimits) -> String {
         match self {
             MoveStop::Exhausted => "no untried neighbour left".into(),
-            MoveStop::Stale => format!("{STALE_MOVES} re-solves in a row without improvement"),
+            MoveStop::Stale => format!("{} re-solves in a row without improvement", limits.stale),
             MoveStop::Budget => "the budget ran out".into(),
+            MoveStop::Iterations => format!(
+                "the budget of {} NLP iterations ran out",
+                limits.iterations.unwrap_or(0)
+            ),
             MoveStop::NoIncumbent => "no verified route to improve".into(),
         }
     }
 }
 
-/// Consecutive re-solves without improvement after which the order search
-/// stops (its neighbours are ranked shortest first on the surrogate, so
-/// the later ones rarely win).
+/// Consecutive re-solves without improvement after which an explicit
+/// `--improve S` search stops (its neighbours are ranked shortest first on
+/// the surrogate, so the later ones rarely win).
 pub const STALE_MOVES: usize = 40;
+
+/// Consecutive re-solves without improvement after which the default
+/// search stops.
+pub const AUTO_STALE_MOVES: usize = 8;
+
+/// The default search may spend this many times the first solve's NLP
+/// iterations (at least [`AUTO_MIN_ITERATIONS`]).
+pub const AUTO_ITERATION_FACTOR: usize = 2;
+
+/// The least iteration budget of the default search.
+pub const AUTO_MIN_ITERATIONS: usize = 200;
+
+/// The default search runs for orders of at most this many visits: the
+/// neighbourhood (every 2-opt and single-visit move) is ranked by whole
+/// close-enough tour lengths, O(N³) with obstacle-aware legs — 144 s at 160
+/// cities among 24 zones, 80 s at 80 among 30, before the first re-solve.
+pub const AUTO_MAX_VISITS: usize = 24;
+
+/// The wall-clock cap of the default search (a safety net: the iteration
+/// budget or the stale count ends it first on every measured instance).
+pub const AUTO_TIME_CAP: Duration = Duration::from_secs(60);
+
+/// When [`improve_order`] stops.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MoveLimits {
+    /// Wall-clock budget.
+    pub budget: Duration,
+    /// NLP iterations the re-solves may take in all; `None`: unlimited.
+    pub iterations: Option<usize>,
+    /// Re-solves in a row without improvement before stopping.
+    pub stale: usize,
+}
+
+impl MoveLimits {
+    /// An explicit budget in seconds (`--improve S`).
+    pub fn seconds(budget: Duration) -> Self {
+        MoveLimits {
+            budget,
+            iterations: None,
+            stale: STALE_MOVES,
+        }
+    }
+
+    /// The default search after a first solve of `first_iterations` NLP
+    /// iterations, within `left` of the strategy's time limit.
+    pub fn auto(first_iterations: usize, left: Duration) -> Self {
+        MoveLimits {
+            budget: AUTO_TIME_CAP.min(left),
+            iterations: Some((AUTO_ITERATION_FACTOR * first_iterations).max(AUTO_MIN_ITERATIONS)),
+            stale: AUTO_STALE_MOVES,
+        }
+    }
+
+    /// Words for the log line: the budget.
+    pub fn describe(&self) -> String {
+        match self.iterations {
+            Some(n) => format!(
+                "a default budget of {n} NLP iterations ({} s at most)",
+                self.budget.as_secs_f64()
+            ),
+            None => format!("a {} s budget", self.budget.as_secs_f64()),
+        }
+    }
+}
 
 /// Every 2-opt reversal `order[i..=j]` and every move of one visit to
 /// another position, without duplicates and without `order` itself.
@@ -139,15 +215,16 @@ pub fn subset_neighbours<T: Clone + Eq + std::hash::Hash>(
 }
 
 /// Improves a verified `first` answer of [`solve_sequenced`] by re-solving
-/// neighbouring orders within `budget`. Returns the best verified answer
+/// neighbouring orders within `limits`. Returns the best verified answer
 /// (`first` itself when nothing better verified, or when `first` is not
 /// verified: there is no incumbent to improve on) and the log.
 pub fn improve_order(
     problem: &Problem,
     opts: &SequencedOptions,
     first: Sequenced,
-    budget: Duration,
+    limits: &MoveLimits,
 ) -> Result<(Sequenced, MoveLog), StrategyError> {
+    let budget = limits.budget;
     let start = Instant::now();
     let mut log = MoveLog::default();
     if !first.outcome.report.verified || first.order.len() < 2 {
@@ -181,8 +258,12 @@ pub fn improve_order(
                 log.stop = MoveStop::Budget;
                 break 'outer;
             }
-            if stale >= STALE_MOVES {
+            if stale >= limits.stale {
                 log.stop = MoveStop::Stale;
+                break 'outer;
+            }
+            if limits.iterations.is_some_and(|n| log.iterations >= n) {
+                log.stop = MoveStop::Iterations;
                 break 'outer;
             }
             stale += 1;
@@ -195,6 +276,7 @@ pub fn improve_order(
             let Ok(r) = solve_sequenced(problem, &o) else {
                 continue;
             };
+            log.iterations += r.outcome.stages.iter().map(|s| s.iterations).sum::<usize>();
             if !r.outcome.report.verified {
                 continue;
             }
