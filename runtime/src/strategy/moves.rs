@@ -272,6 +272,15 @@ pub fn improve_order(
             o.order = Some(order);
             o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
             o.solve.verbose = false;
+            // One re-solve may not spend more than the iterations left
+            // (op's re-solves ran 1 080 iterations, 8.5 s, on a budget of
+            // 200 before this cap).
+            if let Some(n) = limits.iterations {
+                o.solve.max_iter = o
+                    .solve
+                    .max_iter
+                    .min(n.saturating_sub(log.iterations).max(1));
+            }
             log.tried += 1;
             let Ok(r) = solve_sequenced(problem, &o) else {
                 continue;
