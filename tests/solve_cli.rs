@@ -311,19 +311,25 @@ fn solution_json_and_the_log_say_where_the_time_went() {
 /// `--order` they do not run.
 #[test]
 fn default_order_moves_run_within_an_iteration_budget() {
+    // Not `--quiet`: the order-moves line is one of the detail lines.
+    let loud = |out: &Path, extra: &[&str]| {
+        let dir = root().join("tests/models/solve");
+        let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+            .arg("solve")
+            .arg(dir.join("dwell.tgx"))
+            .arg("--data")
+            .arg(dir.join("two.json"))
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .output()
+            .expect("run tgxc");
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert_eq!(o.status.code(), Some(0), "{stdout}");
+        stdout
+    };
     let out = tmp("default-moves");
-    let dir = root().join("tests/models/solve");
-    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
-        .arg("solve")
-        .arg(dir.join("dwell.tgx"))
-        .arg("--data")
-        .arg(dir.join("two.json"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .expect("run tgxc");
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    let stdout = loud(&out, &[]);
     let line = stdout
         .lines()
         .find(|l| l.starts_with("order moves: ") && l.contains("re-solved"))
@@ -336,19 +342,9 @@ fn default_order_moves_run_within_an_iteration_budget() {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
     assert!(v["solver"]["timings"]["improve"]["count"].as_u64() == Some(1));
-    let out = tmp("default-moves-order");
-    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
-        .arg("solve")
-        .arg(dir.join("dwell.tgx"))
-        .arg("--data")
-        .arg(dir.join("two.json"))
-        .arg("--out")
-        .arg(&out)
-        .args(["--order", "C[2],C[1]"])
-        .output()
-        .expect("run tgxc");
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    let out2 = tmp("default-moves-order");
+    let stdout = loud(&out2, &["--order", "C[2],C[1]"]);
     assert!(!stdout.contains("order moves"), "{stdout}");
     let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&out2);
 }

@@ -136,7 +136,7 @@ pub fn parse_binary_args(args: impl IntoIterator<Item = String>) -> Result<Binar
             }
             "--improve" => {
                 opts.improve = match it.next().and_then(|s| s.parse::<f64>().ok()) {
-                    Some(s) if s == 0.0 => Improve::Off,
+                    Some(0.0) => Improve::Off,
                     Some(s) if s > 0.0 && s.is_finite() => {
                         Improve::Budget(Duration::from_secs_f64(s))
                     }
