@@ -88,6 +88,10 @@ pub enum SchemeArg {
     /// keep their bounds between the nodes.
     #[value(alias = "zoh")]
     PiecewiseConstant,
+    /// Legendre–Gauss–Radau collocation of degree 3 per interval (states
+    /// and controls polynomials through the Radau points).
+    #[value(alias = "radau")]
+    Lgr,
 }
 
 impl SchemeArg {
@@ -96,6 +100,7 @@ impl SchemeArg {
             SchemeArg::Trapezoidal => Scheme::Trapezoidal,
             SchemeArg::HermiteSimpson => Scheme::HermiteSimpson,
             SchemeArg::PiecewiseConstant => Scheme::PiecewiseConstant,
+            SchemeArg::Lgr => Scheme::Radau { degree: 3 },
         }
     }
 }

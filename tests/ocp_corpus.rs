@@ -1,6 +1,7 @@
 //! Textbook optimal control problems written in `.tgx`
 //! (`tests/models/ocp/*.tgx`, discovered from the directory) solved by
-//! `tgxc solve` under every collocation scheme: each must end converged
+//! `tgxc solve` under every collocation scheme (the default, trapezoidal,
+//! Hermite–Simpson, piecewise-constant, LGR of degree 3): each must end converged
 //! and verified (exit 0) at its known optimum. The optimum and the
 //! tolerance are the model file's first line: `// expect: objective V rel R`.
 //! A second line `// gap: SCHEME ... (why)` names schemes that may end
@@ -124,6 +125,7 @@ fn textbook_problems_verify_at_their_optimum_under_every_scheme() {
             Some("trapezoidal"),
             Some("hermite-simpson"),
             Some("piecewise-constant"),
+            Some("lgr"),
         ] {
             let name = model.file_stem().unwrap_or_default().to_string_lossy();
             let out = std::env::temp_dir().join(format!(

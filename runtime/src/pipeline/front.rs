@@ -99,7 +99,7 @@ fn eprint(msg: impl std::fmt::Display) {
 /// Usage of a generated solver binary.
 pub const BINARY_USAGE: &str =
     "usage: DATA.json [-o DIR] [--step H] [--strategy auto|direct|sequenced] \
-[--scheme trapezoidal|hermite-simpson|piecewise-constant] [--nlp auto|sqp|interior-point] \
+[--scheme trapezoidal|hermite-simpson|piecewise-constant|lgr] [--nlp auto|sqp|interior-point] \
 [--time-limit S] [--improve S] [--polish] [--log] [-q]";
 
 /// The options and paths of a generated solver binary's command line.
@@ -156,11 +156,10 @@ pub fn parse_binary_args(args: impl IntoIterator<Item = String>) -> Result<Binar
                     Some("trapezoidal") => Scheme::Trapezoidal,
                     Some("hermite-simpson") => Scheme::HermiteSimpson,
                     Some("piecewise-constant" | "zoh") => Scheme::PiecewiseConstant,
-                    _ => {
-                        return Err(bad(
-                            "--scheme needs trapezoidal, hermite-simpson or piecewise-constant",
-                        ))
-                    }
+                    Some("lgr" | "radau") => Scheme::Radau { degree: 3 },
+                    _ => return Err(bad(
+                        "--scheme needs trapezoidal, hermite-simpson, piecewise-constant or lgr",
+                    )),
                 })
             }
             "--nlp" => {
