@@ -11,6 +11,7 @@ forbidden ring).
 import argparse
 import itertools
 import json
+import math
 import os
 import random
 import subprocess
@@ -22,9 +23,15 @@ MODEL = os.path.join(ROOT, "examples", "dynamic_tsp.tgx")
 
 
 def instance(n, seed, windows, moving):
+    """Cities in a square of side 6 sqrt(n); with `windows`, half of them
+    get a window built around a reference schedule (a nearest-neighbour
+    tour flown at 0.6 of the speed limit, intercepting moving cities), so
+    that every instance has a feasible order, as in Solomon's VRPTW
+    generator; the window opens 2-8 s before that arrival and closes 4-12 s
+    after its dwell."""
     rng = random.Random(seed)
     side = 6.0 * n ** 0.5
-    c0, v, r, ta, tb, tau = [], [], [], [], [], []
+    c0, v, r, tau, windowed = [], [], [], [], []
     while len(c0) < n:
         c = [rng.uniform(0, side), rng.uniform(0, side)]
         rad = rng.uniform(0.4, 0.8)
@@ -33,16 +40,31 @@ def instance(n, seed, windows, moving):
             r.append(rad)
             v.append([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)] if moving else [0.0, 0.0])
             tau.append(round(rng.uniform(0.3, 1.5), 2))
-            if windows and rng.random() < 0.5:
-                a = rng.uniform(0, 2.0 * side)
-                ta.append(round(a, 2))
-                tb.append(round(a + rng.uniform(6, 20), 2))
-            else:
-                ta.append(0.0)
-                tb.append(200.0)
+            windowed.append(windows and rng.random() < 0.5)
+    depot = [side / 2, side / 2]
+    at = lambda i, t: [c0[i][0] + v[i][0] * t, c0[i][1] + v[i][1] * t]
+    speed = 0.6 * 2.0
+    p, t, left, arrive = depot, 0.0, set(range(n)), [0.0] * n
+    while left:
+        i = min(left, key=lambda k: math.dist(p, at(k, t)))
+        ta = t
+        for _ in range(30):
+            ta = t + max(0.0, math.dist(p, at(i, ta)) - r[i]) / speed
+        arrive[i] = ta
+        t = ta + tau[i]
+        p = at(i, t)
+        left.remove(i)
+    ta, tb = [], []
+    for i in range(n):
+        if windowed[i]:
+            ta.append(round(max(0.0, arrive[i] - rng.uniform(2, 8)), 2))
+            tb.append(round(arrive[i] + tau[i] + rng.uniform(4, 12), 2))
+        else:
+            ta.append(0.0)
+            tb.append(round(10.0 * side + 200.0, 2))
     # The ring far outside the cities (the model needs one).
     return {"c0": c0, "v": v, "r": r, "ta": ta, "tb": tb, "tau": tau,
-            "depot": [side / 2, side / 2], "ring_center": [-50.0, -50.0],
+            "depot": depot, "ring_center": [-50.0, -50.0],
             "ring_in": 1.0, "ring_out": 2.0}
 
 
@@ -100,6 +122,8 @@ def main():
         f.write(f"Command: `python3 bench/timed_tours.py --sizes {a.sizes} --enumerate-up-to {a.enumerate_up_to} "
                 f"--improve {a.improve:.0f}`; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; 2 cores.\n\n")
         f.write("Model `examples/dynamic_tsp.tgx` (holonomic point, |w| <= 2; moving disks with windows and dwells). "
+                "Windows are built around a reference schedule (a nearest-neighbour tour at 0.6 of the speed limit), "
+                "so every instance has a feasible order. "
                 "Each comparison answer is verified; enumerated orders get a 3 s limit each (orders that break a "
                 "window end unverified).\n\n")
         f.write("| N | cities | default tf | verified | wall s | comparison tf | comparison | default / comparison |\n")

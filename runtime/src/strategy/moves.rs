@@ -92,6 +92,9 @@ impl MoveStop {
 /// the surrogate, so the later ones rarely win).
 pub const STALE_MOVES: usize = 40;
 
+/// The relative decrease of the objective that counts as an improvement.
+pub const IMPROVEMENT: f64 = 1e-7;
+
 /// Consecutive re-solves without improvement after which the default
 /// search stops.
 pub const AUTO_STALE_MOVES: usize = 8;
@@ -280,6 +283,12 @@ pub fn improve_order(
                     .solve
                     .max_iter
                     .min(n.saturating_sub(log.iterations).max(1));
+                // Nor fall back on the SQP: a neighbour the interior point
+                // cannot solve is skipped (an order that breaks a window
+                // kept the SQP busy 8 s on a 20-city instance).
+                if o.solve.algorithm == crate::Algorithm::Auto {
+                    o.solve.algorithm = crate::Algorithm::InteriorPoint;
+                }
             }
             log.tried += 1;
             let Ok(r) = solve_sequenced(problem, &o) else {
@@ -291,7 +300,9 @@ pub fn improve_order(
             }
             log.verified += 1;
             let (new, old) = (r.outcome.report.objective, best.outcome.report.objective);
-            if new < old - 1e-9 * old.abs().max(1.0) {
+            // Better by more than rounding (1e-9 accepted re-solves of the
+            // same route 1e-8 apart, each resetting the stale count).
+            if new < old - IMPROVEMENT * old.abs().max(1.0) {
                 log.improvements.push(Improvement {
                     at_s: start.elapsed().as_secs_f64(),
                     objective: new,

@@ -210,6 +210,11 @@ pub struct Margins {
     /// `city`: a dwell that leaves its city between nodes tightens that
     /// member only, by the depth of the excursion.
     pub city_member: BTreeMap<(usize, usize), f64>,
+    /// Endpoint rows (the problem's functional constraints, by row) held
+    /// this much inside their bounds: a constraint missed by a rounding
+    /// amount (a dwell 2e-6 s short at a window's edge) is not a route
+    /// leaving its city, and no spatial margin closes it.
+    pub endpoint: BTreeMap<usize, f64>,
     /// Inequality rows of the problem's path functions are tightened by
     /// `path · (1 + |bound|)` at each finite bound.
     pub path: f64,
@@ -244,6 +249,7 @@ impl Default for Margins {
             forbid_member: BTreeMap::new(),
             city: 1e-4,
             city_member: BTreeMap::new(),
+            endpoint: BTreeMap::new(),
             path: 1e-6,
         }
     }
@@ -801,6 +807,16 @@ impl Model for SequencedModel<'_> {
     fn endpoint_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let mut lo = self.problem.endpoint.lo.clone();
         let mut hi = self.problem.endpoint.hi.clone();
+        for (&row, &m) in &self.margins.endpoint {
+            if row < lo.len() && lo[row] < hi[row] {
+                if lo[row].is_finite() {
+                    lo[row] += m;
+                }
+                if hi[row].is_finite() {
+                    hi[row] -= m;
+                }
+            }
+        }
         lo.resize(self.nb + self.nlink, 0.0);
         hi.resize(self.nb + self.nlink, 0.0);
         (lo, hi)
@@ -948,6 +964,10 @@ fn repairable(problem: &Problem, report: &Report) -> bool {
 /// set the dwell rows leave is never empty.
 const CITY_MARGIN_MAX: f64 = 0.5;
 
+/// A functional constraint missed by at most this (relative to
+/// `1 + |bound|`) is a rounding miss, repaired by an endpoint margin.
+const ROUNDING_MISS: f64 = 1e-5;
+
 /// Per dwell phase whose trajectory leaves its city between nodes: the
 /// member and the largest value of its set function over the phase (`> 0`,
 /// outside), sampled at 8 points per collocation interval. Phase `2j + 1`
@@ -1025,6 +1045,15 @@ fn repair(
                 refine = true;
             }
             CheckKind::Endpoint { row } if problem.endpoint.names.get(row).is_some() => {
+                // Missed by a rounding amount: held that much inside its
+                // bound (ten times the miss, at least doubling).
+                let miss = (c.lo - c.value).max(c.value - c.hi).max(0.0);
+                let bound = if c.value < c.lo { c.lo } else { c.hi };
+                if miss <= ROUNDING_MISS * (1.0 + bound.abs().min(1e12)) {
+                    let m = margins.endpoint.entry(row).or_insert(0.0);
+                    *m = (2.0 * *m).max(10.0 * miss).max(1e-8);
+                    continue;
+                }
                 // A functional's constraint falls short: the label left a
                 // city between nodes during a dwell (handled once below,
                 // however many constraints fail).
