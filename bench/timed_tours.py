@@ -43,17 +43,25 @@ def instance(n, seed, windows, moving):
             windowed.append(windows and rng.random() < 0.5)
     depot = [side / 2, side / 2]
     at = lambda i, t: [c0[i][0] + v[i][0] * t, c0[i][1] + v[i][1] * t]
+    def schedule(speed):
+        p, t, left, arrive = depot, 0.0, set(range(n)), [0.0] * n
+        while left:
+            i = min(left, key=lambda k: math.dist(p, at(k, t)))
+            ta = t
+            for _ in range(30):
+                ta = t + max(0.0, math.dist(p, at(i, ta)) - r[i]) / speed
+            arrive[i] = ta
+            t = ta + tau[i]
+            p = at(i, t)
+            left.remove(i)
+        return t, arrive
+    # 0.6 of the speed limit, faster when that schedule would end after
+    # 150 s (the model's horizon is tf <= 200).
     speed = 0.6 * 2.0
-    p, t, left, arrive = depot, 0.0, set(range(n)), [0.0] * n
-    while left:
-        i = min(left, key=lambda k: math.dist(p, at(k, t)))
-        ta = t
-        for _ in range(30):
-            ta = t + max(0.0, math.dist(p, at(i, ta)) - r[i]) / speed
-        arrive[i] = ta
-        t = ta + tau[i]
-        p = at(i, t)
-        left.remove(i)
+    end, arrive = schedule(speed)
+    while end > 150.0 and speed < 1.9:
+        speed = min(1.9, 1.1 * speed)
+        end, arrive = schedule(speed)
     ta, tb = [], []
     for i in range(n):
         if windowed[i]:
@@ -122,7 +130,7 @@ def main():
         f.write(f"Command: `python3 bench/timed_tours.py --sizes {a.sizes} --enumerate-up-to {a.enumerate_up_to} "
                 f"--improve {a.improve:.0f}`; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; 2 cores.\n\n")
         f.write("Model `examples/dynamic_tsp.tgx` (holonomic point, |w| <= 2; moving disks with windows and dwells). "
-                "Windows are built around a reference schedule (a nearest-neighbour tour at 0.6 of the speed limit), "
+                "Windows are built around a reference schedule (a nearest-neighbour tour at 0.6 of the speed limit, faster if it would end after 150 s of the 200 s horizon), "
                 "so every instance has a feasible order. "
                 "Each comparison answer is verified; enumerated orders get a 3 s limit each (orders that break a "
                 "window end unverified).\n\n")

@@ -141,6 +141,22 @@ fn a_dwell_longer_than_its_window_is_infeasible_before_solving() {
     assert!(!out.join("solution.json").exists());
 }
 
+/// A window that opens 0.5 s before the horizon's end cannot hold a 1 s
+/// dwell: said before solving (it was an "empty bounds" error of the NLP).
+#[test]
+fn a_window_past_the_horizon_is_infeasible_before_solving() {
+    let out = tmp("window-horizon");
+    let (code, _, err) = solve("dwell.tgx", "window_after_horizon.json", &out, &[]);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("infeasible before solving")
+            && err.contains(
+                "the time window of C[1] is [49.5, 60] and the horizon is [0, 50]: 0.5 of the window lies inside it"
+            ),
+        "{err}"
+    );
+}
+
 #[test]
 fn data_of_the_wrong_shape_is_an_error_naming_the_item() {
     let out = tmp("shape");

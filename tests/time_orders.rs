@@ -118,3 +118,110 @@ fn moving_cities_with_windows_open_end() {
         4,
     );
 }
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Twenty disks, half of them open only in a window built around a
+/// reference schedule (the nearest-neighbour order flown at 0.6 of the
+/// speed limit), as Solomon's VRPTW generator does: the instance has a
+/// feasible order, and the default answer must verify and beat that
+/// schedule's final time. Dwells that start at a window's opening came
+/// out of the interior point 2e-6 s short and the repair, which only knew
+/// spatial margins, never closed them (runtime/src/strategy/sequenced.rs,
+/// `Margins::endpoint`).
+#[test]
+fn twenty_cities_with_windows_around_a_feasible_schedule() {
+    let n = 20;
+    let mut state: u64 = 2026;
+    let mut rnd = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let side = 6.0 * (n as f64).sqrt();
+    let (mut c0, mut r): (Vec<[f64; 2]>, Vec<f64>) = (Vec::new(), Vec::new());
+    while c0.len() < n {
+        let c = [rnd() * side, rnd() * side];
+        let rad = 0.4 + 0.4 * rnd();
+        if c0.iter().zip(&r).all(|(&d, &e)| dist(d, c) > rad + e + 1.0) {
+            c0.push(c);
+            r.push(rad);
+        }
+    }
+    let depot = [side / 2.0, side / 2.0];
+    let speed = 0.6 * 2.0;
+    let (mut p, mut t) = (depot, 0.0);
+    let mut left: Vec<usize> = (0..n).collect();
+    let mut arrive = vec![0.0; n];
+    while !left.is_empty() {
+        let k = (0..left.len())
+            .min_by(|&a, &b| dist(p, c0[left[a]]).total_cmp(&dist(p, c0[left[b]])))
+            .unwrap_or(0);
+        let i = left.remove(k);
+        t += (dist(p, c0[i]) - r[i]).max(0.0) / speed;
+        arrive[i] = t;
+        t += 0.5;
+        p = c0[i];
+    }
+    let reference = t;
+    let (mut ta, mut tb) = (Vec::new(), Vec::new());
+    let mut windows = 0;
+    for &a in &arrive {
+        if rnd() < 0.5 {
+            ta.push((a - 2.0 - 6.0 * rnd()).max(0.0));
+            tb.push(a + 0.5 + 4.0 + 8.0 * rnd());
+            windows += 1;
+        } else {
+            ta.push(0.0);
+            tb.push(200.0);
+        }
+    }
+    assert!(windows >= 5, "only {windows} windows");
+    let data = serde_json::json!({
+        "c0": c0, "v": vec![[0.0, 0.0]; n], "r": r, "ta": ta, "tb": tb, "depot": depot,
+    })
+    .to_string();
+    let job = job(false, &data);
+    let def = pipeline::solve(&job, &Options::default()).expect("default solve");
+    let rep = &def.outcome.report;
+    let fails: Vec<String> = rep.failures().map(|c| c.name.clone()).collect();
+    assert!(rep.verified, "not verified: {fails:?}");
+    assert!(
+        rep.objective <= reference,
+        "tf {} above the reference schedule's {reference}",
+        rep.objective
+    );
+    assert!(
+        rep.objective >= 0.5 * n as f64,
+        "tf {} below the dwells",
+        rep.objective
+    );
+    eprintln!(
+        "20 windowed cities: tf {:.4}, reference schedule {reference:.4}",
+        rep.objective
+    );
+}
+
+/// Two cities at opposite ends of a line whose windows close before the
+/// vehicle can dwell in both, in either order: the answer is not verified,
+/// says which window cannot be met and why, and costs one interior-point
+/// solve (no repairs, no SQP fallback: the schedule's bound proves the
+/// order infeasible).
+#[test]
+fn an_order_that_cannot_meet_a_window_says_so() {
+    let data = r#"{"c0": [[10, 0], [-10, 0]], "v": [[0, 0], [0, 0]], "r": [0.5, 0.5],
+        "ta": [0, 0], "tb": [6, 6], "depot": [0, 0]}"#;
+    let job = job(false, data);
+    let r = pipeline::solve(&job, &Options::default()).expect("solve");
+    assert!(!r.outcome.report.verified);
+    let m = r.message.clone().unwrap_or_default();
+    assert!(m.contains("the order cannot meet the window of C["), "{m}");
+    assert!(
+        m.contains("even flying straight at the speed limit 2.000"),
+        "{m}"
+    );
+    assert_eq!(r.outcome.stages.len(), 1, "{m}");
+}

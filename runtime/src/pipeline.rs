@@ -538,10 +538,32 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
         verdict: Verdict::NotVerified,
         message: None,
     };
-    let (verdict, message) = judge_verdict(report.solution(), report.verification());
+    let (verdict, mut message) = judge_verdict(report.solution(), report.verification());
+    if let (Some(m), Some(h)) = (message.as_mut(), &hints) {
+        if let Some(why) = window_miss_note(problem, h, &report.order) {
+            m.push_str("; ");
+            m.push_str(&why);
+        }
+    }
     report.verdict = verdict;
     report.message = message;
     Ok(report)
+}
+
+/// Why an order cannot be flown, when its schedule proves a window missed
+/// ([`crate::strategy::timed::Schedule::window_miss`]).
+fn window_miss_note(
+    problem: &Problem,
+    hints: &crate::tgraph::Hints,
+    order: &[(usize, usize)],
+) -> Option<String> {
+    let s = crate::strategy::timed::Schedule::of(problem, hints)?;
+    let ((f, m), miss) = s.window_miss(order)?;
+    Some(format!(
+        "the order cannot meet the window of {}: its dwell ends at least {miss:.3} s after the window closes, even flying straight at the speed limit {:.3} (the order search found no order that meets every window; the data may have none)",
+        problem.sets[f].member_name(m),
+        s.speed()
+    ))
 }
 
 /// The verdict and the message of an answer.

@@ -67,6 +67,18 @@ fn dwell_windows(p: &Problem, hints: &Hints) -> Option<String> {
                     b - a
                 ));
             }
+            // The part of the window inside the horizon [t0, tf ≤ hi].
+            let (from, to) = (a.max(p.t0.0), b.min(p.tf.1));
+            if *lb > to - from {
+                return Some(format!(
+                    "{} must be at least {lb} but the time window of {} is [{a}, {b}] and the horizon is [{}, {}]: {} of the window lies inside it",
+                    f.name,
+                    p.member_name(f.family, f.member),
+                    p.t0.0,
+                    p.tf.1,
+                    (to - from).max(0.0)
+                ));
+            }
         }
         let h = horizon(p);
         if *lb > h {

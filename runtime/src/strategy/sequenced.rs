@@ -1160,6 +1160,14 @@ pub fn solve_sequenced(
     })?;
     let order = seed.order.clone();
     let mut timings = seed.timings;
+    // An order that provably misses a window (docs/SOLVING.md "Orders in
+    // time"): the interior point still gives its best iterate, but neither
+    // repairs nor the SQP fallback can make it feasible (a 20-city
+    // instance spent 66 s in the fallback).
+    let hopeless = super::timed::Schedule::of(problem, &hints)
+        .and_then(|s| s.window_miss(&order))
+        .is_some();
+    let repairs = if hopeless { 0 } else { opts.repairs };
     if opts.solve.verbose {
         eprintln!(
             "sequenced: {} visits, close-enough length {:.6}, guess route length {:.6} (through the inset waypoints), guess tf {:.6}, order found in {:.2} s",
@@ -1209,7 +1217,7 @@ pub fn solve_sequenced(
         .iter()
         .any(|f| f.role == SetRole::Forbidden && !f.members.is_empty());
     let mut time_cap = zoned.then(|| t0 + 2.0 * seed.tf.max(1e-3));
-    for attempt in 0..=opts.repairs {
+    for attempt in 0..=repairs {
         let held = selectable.as_ref().map(|(pos, z)| {
             z.held(
                 &phase_paths(&seed.guess, &times, prev.as_ref(), *pos),
@@ -1238,6 +1246,9 @@ pub fn solve_sequenced(
             None => model,
         };
         let mut so = opts.solve.clone();
+        if hopeless && so.algorithm == crate::Algorithm::Auto {
+            so.algorithm = crate::Algorithm::InteriorPoint;
+        }
         // Piecewise-constant controls hold u_i at both ends of interval i,
         // so an algebraic label (a control tied to the states by a path
         // equality) would have to equal two different states: trapezoidal.

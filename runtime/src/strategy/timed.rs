@@ -22,6 +22,38 @@ use super::implicit::{descend, phi_at};
 use crate::tgraph::Hints;
 use crate::tgraph::{Problem, SetRole};
 
+/// The radius of a disk around `c` holding the set `phi <= 0`, from 32 rays
+/// bisected to the boundary (1 % added; exact for disks and ellipses up to
+/// that margin); `None` when `c` is outside or the set reaches 1e4.
+fn outer_radius(phi: impl Fn(&[f64]) -> Option<f64>, c: [f64; 2]) -> Option<f64> {
+    if phi(&c)? > 0.0 {
+        return None;
+    }
+    let mut worst: f64 = 0.0;
+    for k in 0..32 {
+        let th = std::f64::consts::TAU * k as f64 / 32.0;
+        let d = [th.cos(), th.sin()];
+        let at = |s: f64| phi(&[c[0] + s * d[0], c[1] + s * d[1]]);
+        let (mut lo, mut hi) = (0.0, 0.1);
+        while at(hi)? <= 0.0 {
+            (lo, hi) = (hi, 2.0 * hi);
+            if hi > 1e4 {
+                return None;
+            }
+        }
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid)? <= 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        worst = worst.max(hi);
+    }
+    Some(1.01 * worst + 1e-9)
+}
+
 /// Orders of up to this many time-dependent cities are enumerated.
 pub const ENUMERATE: usize = 8;
 
@@ -34,6 +66,9 @@ struct Stop {
     /// Centre samples `c(t0 + k dt)`.
     track: Vec<[f64; 2]>,
     radius: f64,
+    /// The radius of a disk around the centre that holds the city
+    /// (an ellipse's larger semi-axis); `None` when unknown.
+    outer: Option<f64>,
     window: Option<(f64, f64)>,
     dwell: f64,
 }
@@ -46,6 +81,9 @@ pub struct Schedule {
     start: [f64; 2],
     end: Option<[f64; 2]>,
     speed: f64,
+    /// Whether `speed` bounds the label's speed (a single integrator with
+    /// a known limit), so that [`Schedule::window_miss`] is a proof.
+    exact_speed: bool,
 }
 
 impl Stop {
@@ -98,11 +136,23 @@ impl Schedule {
                     }
                     _ => 0.0,
                 };
+                let outer = match &m.geometry {
+                    Some(crate::tgraph::Geometry::Ellipse { axes, .. }) => {
+                        Some(axes[0].abs().max(axes[1].abs()))
+                    }
+                    Some(crate::tgraph::Geometry::Box { lo, hi }) => {
+                        Some(0.5 * (hi[0] - lo[0]).hypot(hi[1] - lo[1]))
+                    }
+                    _ => None,
+                };
                 let mut track = vec![c0];
+                let mut base = super::guess::probe_point(problem);
                 if moving {
+                    // From sample 0: `c0` is only where the descent starts
+                    // (the start point when the set has no static shape).
+                    track.clear();
                     let mut c = c0.to_vec();
-                    let mut base = super::guess::probe_point(problem);
-                    for k in 1..=samples {
+                    for k in 0..=samples {
                         let t = t0 + k as f64 * dt;
                         base[nv - 1] = t;
                         let phi = |p: &[f64]| phi_at(problem, fi, mi, &pos, &base, p);
@@ -113,11 +163,24 @@ impl Schedule {
                         }
                         track.push([c[0], c[1]]);
                     }
+                    // A set written with `t` that does not move (zero
+                    // velocities) is static.
+                    if track.iter().all(|p| dist(*p, track[0]) <= 1e-9) {
+                        track.truncate(1);
+                    }
                 }
+                let outer = outer.or_else(|| {
+                    base[nv - 1] = t0;
+                    outer_radius(
+                        |p: &[f64]| phi_at(problem, fi, mi, &pos, &base, p),
+                        track[0],
+                    )
+                });
                 stops.push(Stop {
                     member: (fi, mi),
                     track,
                     radius,
+                    outer,
                     window: m.window,
                     dwell: dwell_of(problem, hints, (fi, mi)),
                 });
@@ -139,6 +202,9 @@ impl Schedule {
             start,
             end: hints.end,
             speed: speed.max(1e-9),
+            exact_speed: hints.position_rate.is_some()
+                && hints.velocity.is_none()
+                && hints.max_speed.is_some(),
         })
     }
 
@@ -284,6 +350,46 @@ impl Schedule {
             }
         }
         o
+    }
+
+    /// A proof that `order` cannot meet its windows: for a vehicle whose
+    /// label moves at most at the schedule's speed (a single integrator
+    /// with a known limit) among cities that do not move, the leg between
+    /// two dwells takes at least the distance between disks holding the
+    /// cities over that speed, and a dwell starts no earlier than its
+    /// window opens. Returns the city whose dwell ends furthest after its
+    /// window closes, and by how much, when some must; `None` when none
+    /// must or the bound does not apply.
+    pub fn window_miss(&self, order: &[(usize, usize)]) -> Option<((usize, usize), f64)> {
+        if !self.exact_speed {
+            return None;
+        }
+        let (mut p, mut pr, mut t) = (self.start, 0.0, self.t0);
+        let mut worst: Option<((usize, usize), f64)> = None;
+        for &m in order {
+            let s = &self.stops[self.index_of(m)?];
+            let outer = s.outer?;
+            if s.track.len() > 1 {
+                return None;
+            }
+            let c = s.track[0];
+            let arrive = t + (dist(p, c) - pr - outer).max(0.0) / self.speed;
+            let begin = s.window.map_or(arrive, |(a, _)| arrive.max(a));
+            let end = begin + s.dwell;
+            if let Some((_, b)) = s.window {
+                let miss = end - b;
+                if miss > 1e-6 * (1.0 + b.abs()) && worst.is_none_or(|w| miss > w.1) {
+                    worst = Some((m, miss));
+                }
+            }
+            (t, p, pr) = (end, c, outer);
+        }
+        worst
+    }
+
+    /// The speed the schedule flies at.
+    pub fn speed(&self) -> f64 {
+        self.speed
     }
 
     /// The schedule's index of a `(family, member)` city.
