@@ -128,33 +128,30 @@ fn two_cities_with_both_strategies() {
     }
 }
 
+/// A dwell longer than its city's window, and a window that opens 0.5 s
+/// before the horizon's end for a 1 s dwell (once an "empty bounds" error
+/// of the NLP): both said before solving, naming the data.
 #[test]
-fn a_dwell_longer_than_its_window_is_infeasible_before_solving() {
-    let out = tmp("window");
-    let (code, _, err) = solve("dwell.tgx", "window_too_short.json", &out, &[]);
-    assert_eq!(code, 3, "{err}");
-    assert!(
-        err.contains("infeasible before solving")
-            && err.contains("time window of C[1] is [1, 2.5], only 1.5 long"),
-        "{err}"
-    );
-    assert!(!out.join("solution.json").exists());
-}
-
-/// A window that opens 0.5 s before the horizon's end cannot hold a 1 s
-/// dwell: said before solving (it was an "empty bounds" error of the NLP).
-#[test]
-fn a_window_past_the_horizon_is_infeasible_before_solving() {
-    let out = tmp("window-horizon");
-    let (code, _, err) = solve("dwell.tgx", "window_after_horizon.json", &out, &[]);
-    assert_eq!(code, 3, "{err}");
-    assert!(
-        err.contains("infeasible before solving")
-            && err.contains(
-                "the time window of C[1] is [49.5, 60] and the horizon is [0, 50]: 0.5 of the window lies inside it"
-            ),
-        "{err}"
-    );
+fn a_dwell_its_window_cannot_hold_is_infeasible_before_solving() {
+    for (data, says) in [
+        (
+            "window_too_short.json",
+            "time window of C[1] is [1, 2.5], only 1.5 long",
+        ),
+        (
+            "window_after_horizon.json",
+            "the time window of C[1] is [49.5, 60] and the horizon is [0, 50]: 0.5 of the window lies inside it",
+        ),
+    ] {
+        let out = tmp(data);
+        let (code, _, err) = solve("dwell.tgx", data, &out, &[]);
+        assert_eq!(code, 3, "{data}: {err}");
+        assert!(
+            err.contains("infeasible before solving") && err.contains(says),
+            "{data}: {err}"
+        );
+        assert!(!out.join("solution.json").exists(), "{data}");
+    }
 }
 
 #[test]
