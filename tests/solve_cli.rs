@@ -8,6 +8,13 @@ fn root() -> PathBuf {
 }
 
 fn solve(model: &str, data: &str, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec!["--quiet"];
+    args.extend_from_slice(extra);
+    solve_loud(model, data, out, &args)
+}
+
+/// [`solve`] without `--quiet`: the summary and detail lines on stdout.
+fn solve_loud(model: &str, data: &str, out: &Path, extra: &[&str]) -> (i32, String, String) {
     let dir = root().join("tests/models/solve");
     let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
         .arg("solve")
@@ -16,7 +23,6 @@ fn solve(model: &str, data: &str, out: &Path, extra: &[&str]) -> (i32, String, S
         .arg(dir.join(data))
         .arg("--out")
         .arg(out)
-        .arg("--quiet")
         .args(extra)
         .output()
         .expect("run tgxc");
@@ -274,20 +280,9 @@ fn a_clockwise_polygon_from_data_warns_and_is_visited() {
 #[test]
 fn solution_json_and_the_log_say_where_the_time_went() {
     let out = tmp("timings");
-    let dir = root().join("tests/models/solve");
-    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
-        .arg("solve")
-        .arg(dir.join("dwell.tgx"))
-        .arg("--data")
-        .arg(dir.join("two.json"))
-        .arg("--out")
-        .arg(&out)
-        .arg("--log")
-        .args(["--improve", "0"])
-        .output()
-        .expect("run tgxc");
-    assert_eq!(o.status.code(), Some(0));
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let (code, stdout, err) =
+        solve_loud("dwell.tgx", "two.json", &out, &["--log", "--improve", "0"]);
+    assert_eq!(code, 0, "{err}");
     let line = stdout
         .lines()
         .find(|l| l.starts_with("time: "))
@@ -326,19 +321,8 @@ fn solution_json_and_the_log_say_where_the_time_went() {
 fn default_order_moves_run_within_an_iteration_budget() {
     // Not `--quiet`: the order-moves line is one of the detail lines.
     let loud = |out: &Path, extra: &[&str]| {
-        let dir = root().join("tests/models/solve");
-        let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
-            .arg("solve")
-            .arg(dir.join("dwell.tgx"))
-            .arg("--data")
-            .arg(dir.join("two.json"))
-            .arg("--out")
-            .arg(out)
-            .args(extra)
-            .output()
-            .expect("run tgxc");
-        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
-        assert_eq!(o.status.code(), Some(0), "{stdout}");
+        let (code, stdout, err) = solve_loud("dwell.tgx", "two.json", out, extra);
+        assert_eq!(code, 0, "{err}");
         stdout
     };
     let out = tmp("default-moves");
