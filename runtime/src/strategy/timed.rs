@@ -22,14 +22,15 @@ use super::implicit::{descend, phi_at};
 use crate::tgraph::Hints;
 use crate::tgraph::{Problem, SetRole};
 
-/// The radius of a disk around `c` holding the set `phi <= 0`, from 32 rays
-/// bisected to the boundary (1 % added; exact for disks and ellipses up to
-/// that margin); `None` when `c` is outside or the set reaches 1e4.
-fn outer_radius(phi: impl Fn(&[f64]) -> Option<f64>, c: [f64; 2]) -> Option<f64> {
+/// The radii of disks around `c` inside and holding the set `phi <= 0`,
+/// from 32 rays bisected to the boundary (1 % taken off and added; exact
+/// for disks up to that margin); `None` when `c` is outside or the set
+/// reaches 1e4.
+fn ray_radii(phi: impl Fn(&[f64]) -> Option<f64>, c: [f64; 2]) -> Option<(f64, f64)> {
     if phi(&c)? > 0.0 {
         return None;
     }
-    let mut worst: f64 = 0.0;
+    let (mut least, mut worst) = (f64::INFINITY, 0.0_f64);
     for k in 0..32 {
         let th = std::f64::consts::TAU * k as f64 / 32.0;
         let d = [th.cos(), th.sin()];
@@ -50,8 +51,9 @@ fn outer_radius(phi: impl Fn(&[f64]) -> Option<f64>, c: [f64; 2]) -> Option<f64>
             }
         }
         worst = worst.max(hi);
+        least = least.min(lo);
     }
-    Some(1.01 * worst + 1e-9)
+    Some((0.99 * least, 1.01 * worst + 1e-9))
 }
 
 /// Orders of up to this many time-dependent cities are enumerated.
@@ -169,13 +171,19 @@ impl Schedule {
                         track.truncate(1);
                     }
                 }
-                let outer = outer.or_else(|| {
+                // A set without a static shape (written with `t`): its
+                // radii from rays at `t0`.
+                let rays = if m.geometry.is_none() {
                     base[nv - 1] = t0;
-                    outer_radius(
+                    ray_radii(
                         |p: &[f64]| phi_at(problem, fi, mi, &pos, &base, p),
                         track[0],
                     )
-                });
+                } else {
+                    None
+                };
+                let outer = outer.or(rays.map(|r| r.1));
+                let radius = rays.map_or(radius, |r| r.0);
                 stops.push(Stop {
                     member: (fi, mi),
                     track,
@@ -223,7 +231,7 @@ impl Schedule {
     pub fn cost(&self, order: &[usize]) -> f64 {
         let (mut p, mut t) = (self.start, self.t0);
         let mut penalty = 0.0;
-        for &i in order {
+        for (k, &i) in order.iter().enumerate() {
             let s = &self.stops[i];
             // Intercept: t_a = t + (|c(t_a) − p| − r) / v.
             let mut ta = t;
@@ -241,14 +249,41 @@ impl Schedule {
                 penalty += (ta + s.dwell - b).max(0.0);
             }
             let td = ta + s.dwell;
-            // Leave from the city's edge on the side it was entered.
+            // Entered on the city's edge facing where the vehicle came
+            // from; during the dwell it moves inside toward the edge facing
+            // what comes next, as far as the dwell lets it at the speed
+            // (without this, 40 windowed cities were ranked as if every
+            // dwell stood still).
             let c = s.at(td, self.t0, self.dt);
-            let d = dist(c, p);
-            p = if d > 1e-12 {
-                let k = s.radius.min(d) / d;
-                [c[0] + k * (p[0] - c[0]), c[1] + k * (p[1] - c[1])]
-            } else {
-                c
+            let edge = |q: [f64; 2]| {
+                let d = dist(c, q);
+                if d > 1e-12 {
+                    let f = s.radius.min(d) / d;
+                    [c[0] + f * (q[0] - c[0]), c[1] + f * (q[1] - c[1])]
+                } else {
+                    c
+                }
+            };
+            let entry = edge(p);
+            let next = match order.get(k + 1) {
+                Some(&j) => Some(self.stops[j].at(td, self.t0, self.dt)),
+                None => self.end,
+            };
+            p = match next {
+                Some(q) => {
+                    let exit = edge(q);
+                    let l = dist(entry, exit);
+                    let f = if l > 1e-12 {
+                        (s.dwell * self.speed / l).min(1.0)
+                    } else {
+                        1.0
+                    };
+                    [
+                        entry[0] + f * (exit[0] - entry[0]),
+                        entry[1] + f * (exit[1] - entry[1]),
+                    ]
+                }
+                None => entry,
             };
             t = td;
         }
