@@ -171,9 +171,9 @@ impl Schedule {
                         track.truncate(1);
                     }
                 }
-                // A set without a static shape (written with `t`): its
-                // radii from rays at `t0`.
-                let rays = if m.geometry.is_none() {
+                // A set without a static shape (written with `t`) that does
+                // not move: its radii from rays at `t0`.
+                let rays = if m.geometry.is_none() && track.len() == 1 {
                     base[nv - 1] = t0;
                     ray_radii(
                         |p: &[f64]| phi_at(problem, fi, mi, &pos, &base, p),
@@ -269,7 +269,10 @@ impl Schedule {
                 Some(&j) => Some(self.stops[j].at(td, self.t0, self.dt)),
                 None => self.end,
             };
-            p = match next {
+            // Moving cities keep the entry point: with the move during
+            // the dwell, 40 moving cities were ranked into an order the
+            // interior point did not solve (166.3 unverified against 133.7).
+            p = match next.filter(|_| s.track.len() == 1) {
                 Some(q) => {
                     let exit = edge(q);
                     let l = dist(entry, exit);
