@@ -13,6 +13,7 @@
 pub mod direct;
 pub mod guess;
 mod implicit;
+pub mod margins;
 pub mod moves;
 pub mod order;
 pub mod periodic;
