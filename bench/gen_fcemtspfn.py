@@ -25,6 +25,8 @@ Per instance (N cities, M forbidden zones, seed s):
 
     python3 bench/gen_fcemtspfn.py            # writes bench/data/fcemtspfn_family/*.json
     python3 bench/gen_fcemtspfn.py --check    # re-validates the committed files
+    python3 bench/gen_fcemtspfn.py --out /tmp/held --instances 40:16:31,80:20:32 --tau 1,2
+                                              # a held-out set (long dwells)
 
 Files are named n{N}_z{M}_s{seed}.json.
 """
@@ -60,7 +62,7 @@ def r2(x):
     return round(x, 2)
 
 
-def make(n, m, seed):
+def make(n, m, seed, tau=(0.1, 2.0)):
     rng = random.Random(1000 * n + seed)
     L = 10.0 * math.sqrt(n / 11.0)
     cities = []  # (c, ax, ang)
@@ -76,7 +78,7 @@ def make(n, m, seed):
         if any(math.hypot(c[0] - q[0][0], c[1] - q[0][1]) < a + q[1][0] + 0.15 for q in cities):
             continue
         cities.append(e)
-    taus = [r2(rng.uniform(0.1, 2.0)) for _ in range(n)]
+    taus = [r2(rng.uniform(*tau)) for _ in range(n)]
 
     n_over = max(1, round(0.25 * m)) if m >= 2 else 0
     n_touch = max(1, round(0.25 * m)) if m >= 3 else (1 if m == 2 else 0)
@@ -183,6 +185,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=OUT_DIR)
     ap.add_argument("--check", action="store_true", help="only re-validate the files in --out")
+    ap.add_argument("--instances", help="N:M:seed,... instead of the committed family (held-out sets)")
+    ap.add_argument("--tau", default="0.1,2.0", help="dwell range LO,HI (default 0.1,2.0)")
     a = ap.parse_args()
     if a.check:
         for p in sorted(glob.glob(os.path.join(a.out, "*.json"))):
@@ -194,8 +198,12 @@ def main():
                   f"sum tau {s['sum_tau']:.2f}")
         return 0
     os.makedirs(a.out, exist_ok=True)
-    for n, m, seed in FAMILY:
-        d, L, kinds = make(n, m, seed)
+    family = FAMILY
+    if a.instances:
+        family = [tuple(int(v) for v in x.split(":")) for x in a.instances.split(",")]
+    tau = tuple(float(v) for v in a.tau.split(","))
+    for n, m, seed in family:
+        d, L, kinds = make(n, m, seed, tau)
         s = validate(d)
         name = f"n{n}_z{m}_s{seed}.json"
         with open(os.path.join(a.out, name), "w") as f:

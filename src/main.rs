@@ -100,9 +100,11 @@ enum Command {
         /// After the first verified route, spend up to this many seconds
         /// re-solving neighbouring visiting orders (2-opt and single-visit
         /// moves, shortest first) and keep the best verified one. Default:
-        /// up to 4 times the first solve's NLP iterations, stopping after 8
-        /// re-solves in a row without improvement (not with --order); 0: no
-        /// order moves.
+        /// up to 2 times the first solve's NLP iterations (at least 200),
+        /// stopping after 8 re-solves in a row without improvement: the
+        /// order search's other first order (cities with dwells), then
+        /// neighbours up to 24 visits (not with --order); 0: no order
+        /// moves.
         #[arg(long, value_name = "SECONDS")]
         improve: Option<f64>,
         /// Visit the cities in this order (sequenced strategy): city

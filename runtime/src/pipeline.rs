@@ -83,8 +83,9 @@ pub enum Improve {
     /// solve's NLP iterations, stopping after
     /// [`crate::strategy::moves::AUTO_STALE_MOVES`] re-solves in a row
     /// without improvement; not when the order is given, nor for fewer
-    /// than 2 or more than [`crate::strategy::moves::AUTO_MAX_VISITS`]
-    /// visits.
+    /// than 2 visits; neighbours only up to
+    /// [`crate::strategy::moves::AUTO_MAX_VISITS`] visits (above, only
+    /// the seed's alternative first orders).
     #[default]
     Auto,
     /// A wall-clock budget (`--improve S`).
@@ -459,13 +460,15 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
                 // A fixed order is the user's: not searched around.
                 Improve::Auto
                     if opts.order.is_none()
-                        && (2..=crate::strategy::moves::AUTO_MAX_VISITS)
-                            .contains(&r.order.len()) =>
+                        && r.order.len() >= 2
+                        && (r.order.len() <= crate::strategy::moves::AUTO_MAX_VISITS
+                            || !r.alternatives.is_empty()) =>
                 {
                     let first: usize = r.outcome.stages.iter().map(|s| s.iterations).sum();
                     let limit = opts.time_limit.unwrap_or(DEFAULT_TIME_LIMIT_SEQUENCED);
                     Some(MoveLimits::auto(
                         first,
+                        r.order.len(),
                         limit.saturating_sub(start.elapsed()),
                     ))
                 }

@@ -442,6 +442,10 @@ pub struct Seed {
     pub cells: Vec<usize>,
     /// Time of the leg costs, the order search and the guess.
     pub timings: super::Timings,
+    /// Other first orders the search found on another cost (the plain
+    /// close-enough order when the dwell cores chose `order`), for the
+    /// order moves to re-solve before any neighbour.
+    pub alternatives: Vec<Vec<(usize, usize)>>,
 }
 
 /// Fraction of the way from a close-enough waypoint toward the city's
@@ -657,29 +661,132 @@ fn settle_cells(
     (inst, tr)
 }
 
-/// Close-enough length (optimal waypoints, obstacle detours estimated) of
-/// each order of `(family, member)` city members, in the guess's terms:
-/// the cost by which order moves are ranked before they are re-solved.
-pub fn order_lengths(
+/// The least scale of a dwell core ([`dwell_cores`]).
+const CORE_MIN: f64 = 0.05;
+
+/// Per city, the part of it a route should pass through so that crossing
+/// it straight at `speed` takes the city's dwell time: a city of
+/// (geometric-mean) radius `r` crossed on a chord of length `L = speed ×
+/// dwell` has that chord within `sqrt(r² - (L/2)²)` of its centre, so the
+/// city shrinks by that factor about its free anchor (to 5 % of its size
+/// when `L >= 2r`: the vehicle must slow down inside it and should cross
+/// its middle). The close-enough length on these cores is the order
+/// search's cost for dwell cities (docs/SOLVING.md "Orders that see the
+/// dwell"): on the boundary of a city the vehicle would have to stop, and
+/// the close-enough order through the boundaries is not the order of the
+/// shortest route (fastCEMTSPFN-2 family: 0.3-1.9 % longer routes than the
+/// centre order's). `None` when no city has a dwell.
+fn dwell_cores(
     problem: &Problem,
     hints: &Hints,
-    orders: &[Vec<(usize, usize)>],
-) -> Option<Vec<f64>> {
-    let pl = Plane::of(problem, hints)?;
-    let sur = Surrogate::new(pl.points, &pl.obstacles);
-    let inst = Instance::with_obstacles(pl.start, pl.end, pl.city_geo, pl.obstacles, Some(&sur));
+    cities: &[(usize, usize)],
+    inst: &Instance,
+) -> Option<Vec<Geometry>> {
+    let speed = hints.max_speed.unwrap_or(1.0);
+    let dwell: Vec<f64> = cities
+        .iter()
+        .map(|&c| dwell_of(problem, hints, c))
+        .collect();
+    if dwell.iter().all(|&d| d <= 0.0) {
+        return None;
+    }
     Some(
-        orders
+        inst.cities
             .iter()
-            .map(|o| {
-                let seq: Vec<usize> = o
-                    .iter()
-                    .filter_map(|c| pl.cities.iter().position(|x| x == c))
-                    .collect();
-                tour::optimize_waypoints(&inst, &seq).length
+            .zip(&inst.anchors)
+            .zip(&dwell)
+            .map(|((g, &p), &d)| {
+                if d <= 0.0 {
+                    return g.clone();
+                }
+                let r = match g {
+                    Geometry::Ellipse { axes, .. } => (axes[0] * axes[1]).sqrt(),
+                    Geometry::Box { lo, hi } => {
+                        ((hi[0] - lo[0]) * (hi[1] - lo[1]) / std::f64::consts::PI).sqrt()
+                    }
+                    Geometry::Polygon { vertices } => {
+                        let k = vertices.len();
+                        let a = 0.5
+                            * (0..k)
+                                .map(|i| {
+                                    let (u, v) = (vertices[i], vertices[(i + 1) % k]);
+                                    u[0] * v[1] - v[0] * u[1]
+                                })
+                                .sum::<f64>();
+                        (a.abs() / std::f64::consts::PI).sqrt()
+                    }
+                };
+                let half = 0.5 * speed * d / r.max(1e-12);
+                let s = (1.0 - half * half).max(0.0).sqrt().max(CORE_MIN);
+                let at = |q: [f64; 2]| [p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])];
+                match g {
+                    Geometry::Ellipse {
+                        center,
+                        axes,
+                        angle,
+                    } => Geometry::Ellipse {
+                        center: at(*center),
+                        axes: [s * axes[0], s * axes[1]],
+                        angle: *angle,
+                    },
+                    Geometry::Box { lo, hi } => Geometry::Box {
+                        lo: at(*lo),
+                        hi: at(*hi),
+                    },
+                    Geometry::Polygon { vertices } => Geometry::Polygon {
+                        vertices: vertices.iter().map(|&q| at(q)).collect(),
+                    },
+                }
             })
             .collect(),
     )
+}
+
+/// The instance the order is searched on: the cities' dwell cores
+/// ([`dwell_cores`]) with the same forbidden sets and surrogate, or `None`
+/// when no city has a dwell (the instance itself is the search's).
+fn core_instance(
+    problem: &Problem,
+    hints: &Hints,
+    cities: &[(usize, usize)],
+    inst: &Instance,
+    sur: &Surrogate,
+) -> Option<Instance> {
+    let core = dwell_cores(problem, hints, cities, inst)?;
+    Some(Instance::with_obstacles(
+        inst.start,
+        inst.end,
+        core,
+        inst.obstacles.clone(),
+        Some(sur),
+    ))
+}
+
+/// Close-enough length (obstacle detours estimated) of each order of
+/// `(family, member)` city members near the order `base`, in the order
+/// search's terms (dwell cities by their cores, [`dwell_cores`]): the cost
+/// by which order moves are ranked before they are re-solved. Each order
+/// starts from `base`'s optimal waypoints and re-places only the visits
+/// whose neighbours changed ([`tour::neighbour_lengths`]), so a whole
+/// neighbourhood is ranked in O(N) per order.
+pub fn order_lengths(
+    problem: &Problem,
+    hints: &Hints,
+    base: &[(usize, usize)],
+    orders: &[Vec<(usize, usize)>],
+) -> Option<Vec<f64>> {
+    let pl = Plane::of(problem, hints)?;
+    let sur = Surrogate::shared(pl.points, &pl.obstacles);
+    let inst = Instance::with_obstacles(pl.start, pl.end, pl.city_geo, pl.obstacles, Some(&*sur));
+    let inst = core_instance(problem, hints, &pl.cities, &inst, &sur).unwrap_or(inst);
+    let seq = |o: &[(usize, usize)]| -> Vec<usize> {
+        o.iter()
+            .filter_map(|c| pl.cities.iter().position(|x| x == c))
+            .collect()
+    };
+    let base = tour::optimize_waypoints(&inst, &seq(base));
+    let orders: Vec<Vec<usize>> = orders.iter().map(|o| seq(o)).collect();
+    Some(tour::neighbour_lengths(&inst, &base, &orders))
 }
 
 /// [`seed`] along a given order of `(family, member)` city members (members
@@ -707,8 +814,8 @@ pub fn seed_with_order(
         points,
     } = Plane::of(problem, hints)?;
     let n = cities.len();
-    let sur = Surrogate::new(points, &obstacles);
-    let inst = Instance::with_obstacles(start, end, city_geo, obstacles, Some(&sur));
+    let sur = Surrogate::shared(points, &obstacles);
+    let inst = Instance::with_obstacles(start, end, city_geo, obstacles, Some(&*sur));
     let clock = timings.since(Phase::Surrogate, clock);
     let (score, required) = member_scores(problem, hints, &cities);
     let max_speed = hints.max_speed.unwrap_or(1.0);
@@ -736,6 +843,7 @@ pub fn seed_with_order(
         time_limit: opts.time_limit + std::time::Duration::from_millis(20 * n as u64),
         ..opts
     };
+    let mut alternatives = Vec::new();
     let tr = match order {
         Some(o) => {
             let seq: Vec<usize> = o
@@ -762,7 +870,21 @@ pub fn seed_with_order(
                         .into_iter()
                         .map(|c| c - 1)
                         .collect();
-                    tour::search(&inst, &init, &opts)
+                    match core_instance(problem, hints, &cities, &inst, &sur) {
+                        Some(core) => {
+                            // Both orders: neither cost ranks every
+                            // instance right (held-out family: the core
+                            // order 3.5 % shorter on one, 4.4 % longer on
+                            // another), the order moves solve the other.
+                            let order = tour::search(&core, &init, &opts).order;
+                            let plain = tour::search(&inst, &init, &opts).order;
+                            if plain != order {
+                                alternatives.push(plain.iter().map(|&c| cities[c]).collect());
+                            }
+                            tour::optimize_waypoints(&inst, &order)
+                        }
+                        None => tour::search(&inst, &init, &opts),
+                    }
                 }
             }
         }
@@ -1055,6 +1177,7 @@ pub fn seed_with_order(
             timings.since(Phase::Guess, clock);
             timings
         },
+        alternatives,
     })
 }
 

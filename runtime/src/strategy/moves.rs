@@ -2,7 +2,8 @@
 //! verified route, neighbouring visiting orders — every 2-opt reversal and
 //! every single-visit move (or-opt) of the order, and for orienteering
 //! every removal of an optional visit and insertion of an unvisited
-//! optional member — are ranked by their
+//! optional member — after the seed's alternative first orders
+//! ([`guess::Seed::alternatives`]), are ranked by their
 //! close-enough length ([`guess::order_lengths`]) and re-solved, shortest
 //! first, each through [`solve_sequenced`] (its own seeded guess, repairs
 //! and exact verification). A verified route with a smaller exact objective
@@ -106,10 +107,12 @@ pub const AUTO_ITERATION_FACTOR: usize = 2;
 /// The least iteration budget of the default search.
 pub const AUTO_MIN_ITERATIONS: usize = 200;
 
-/// The default search runs for orders of at most this many visits: the
-/// neighbourhood (every 2-opt and single-visit move) is ranked by whole
-/// close-enough tour lengths, O(N³) with obstacle-aware legs — 144 s at 160
-/// cities among 24 zones, 80 s at 80 among 30, before the first re-solve.
+/// The default search re-solves neighbouring orders of at most this many
+/// visits (above, only the seed's alternative first orders): each re-solve
+/// is a cold solve of the whole order (3-30 s at 80 cities among 12-30
+/// zones), so the iteration budget buys one or two at that size. (The
+/// ranking is no longer the limit: [`guess::order_lengths`] is O(N) per
+/// neighbour.)
 pub const AUTO_MAX_VISITS: usize = 24;
 
 /// The wall-clock cap of the default search (a safety net: the iteration
@@ -125,6 +128,9 @@ pub struct MoveLimits {
     pub iterations: Option<usize>,
     /// Re-solves in a row without improvement before stopping.
     pub stale: usize,
+    /// Whether neighbouring orders are searched (else only the seed's
+    /// other first orders are re-solved).
+    pub neighbours: bool,
 }
 
 impl MoveLimits {
@@ -134,16 +140,19 @@ impl MoveLimits {
             budget,
             iterations: None,
             stale: STALE_MOVES,
+            neighbours: true,
         }
     }
 
     /// The default search after a first solve of `first_iterations` NLP
-    /// iterations, within `left` of the strategy's time limit.
-    pub fn auto(first_iterations: usize, left: Duration) -> Self {
+    /// iterations of an order of `visits` visits, within `left` of the
+    /// strategy's time limit: neighbours only up to [`AUTO_MAX_VISITS`].
+    pub fn auto(first_iterations: usize, visits: usize, left: Duration) -> Self {
         MoveLimits {
             budget: AUTO_TIME_CAP.min(left),
             iterations: Some((AUTO_ITERATION_FACTOR * first_iterations).max(AUTO_MIN_ITERATIONS)),
             stale: AUTO_STALE_MOVES,
+            neighbours: visits <= AUTO_MAX_VISITS,
         }
     }
 
@@ -241,21 +250,36 @@ pub fn improve_order(
     let mut best = first;
     let mut tried: HashSet<Vec<(usize, usize)>> = HashSet::new();
     tried.insert(best.order.clone());
+    // The seed's other first orders go before any neighbour.
+    let mut queue: Vec<Vec<(usize, usize)>> = std::mem::take(&mut best.alternatives);
+    queue.reverse();
     'outer: loop {
-        let mut cand: Vec<Vec<(usize, usize)>> = neighbours(&best.order)
-            .into_iter()
-            .chain(subset_neighbours(&best.order, &optional))
-            .filter(|o| !tried.contains(o) && !o.is_empty())
-            .collect();
-        let Some(len) = guess::order_lengths(problem, &hints, &cand) else {
+        let (ranked, from_queue): (Vec<Vec<(usize, usize)>>, bool) = if let Some(o) = queue.pop() {
+            (vec![o], true)
+        } else if limits.neighbours {
+            let mut cand: Vec<Vec<(usize, usize)>> = neighbours(&best.order)
+                .into_iter()
+                .chain(subset_neighbours(&best.order, &optional))
+                .filter(|o| !tried.contains(o) && !o.is_empty())
+                .collect();
+            let Some(len) = guess::order_lengths(problem, &hints, &best.order, &cand) else {
+                log.exhausted = true;
+                log.stop = MoveStop::Exhausted;
+                break;
+            };
+            let mut ranked: Vec<(f64, Vec<(usize, usize)>)> =
+                len.into_iter().zip(cand.drain(..)).collect();
+            ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+            (ranked.into_iter().map(|r| r.1).collect(), false)
+        } else {
             log.exhausted = true;
             log.stop = MoveStop::Exhausted;
             break;
         };
-        let mut ranked: Vec<(f64, Vec<(usize, usize)>)> =
-            len.into_iter().zip(cand.drain(..)).collect();
-        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (_, order) in ranked {
+        for order in ranked {
+            if tried.contains(&order) {
+                continue;
+            }
             let left = budget.saturating_sub(start.elapsed());
             if left < Duration::from_millis(50) {
                 log.stop = MoveStop::Budget;
@@ -320,6 +344,9 @@ pub fn improve_order(
                 stale = 0;
                 continue 'outer;
             }
+        }
+        if from_queue {
+            continue;
         }
         log.exhausted = true;
         log.stop = MoveStop::Exhausted;

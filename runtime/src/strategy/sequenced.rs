@@ -880,6 +880,8 @@ impl Default for SequencedOptions {
 pub struct Sequenced {
     pub outcome: Outcome,
     pub order: Vec<(usize, usize)>,
+    /// The seed's other first orders ([`guess::Seed::alternatives`]).
+    pub alternatives: Vec<Vec<(usize, usize)>>,
 }
 
 /// Per phase, plane positions where the route may go: the guess sampled
@@ -955,6 +957,7 @@ pub fn solve_sequenced(
         )
     })?;
     let order = seed.order.clone();
+    let alternatives = seed.alternatives.clone();
     let mut timings = seed.timings;
     // An order that provably misses a window (docs/SOLVING.md "Orders in
     // time"): the interior point still gives its best iterate, but neither
@@ -1193,6 +1196,7 @@ pub fn solve_sequenced(
             timings,
         },
         order,
+        alternatives,
     })
 }
 

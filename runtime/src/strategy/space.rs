@@ -507,6 +507,7 @@ pub fn seed(
             timings.since(super::Phase::Guess, clock);
             timings
         },
+        alternatives: Vec::new(),
     })
 }
 

@@ -818,6 +818,63 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
     s.length()
 }
 
+/// The lengths of orders near `base` (2-opt and or-opt neighbours of its
+/// order, as city indices), each from `base`'s waypoints with only the
+/// visits whose neighbours changed re-placed ([`State::solve_at`], twice
+/// around the tour in order): the O(N) ranking of a neighbourhood that
+/// [`optimize_waypoints`] per order made O(N²) (144 s for the 38 000
+/// neighbours of a 160-city order among 24 zones). An upper bound on each
+/// order's optimal length; equal to it where the re-placed visits were the
+/// only ones to move.
+pub fn neighbour_lengths(inst: &Instance, base: &Tour, orders: &[Vec<usize>]) -> Vec<f64> {
+    let mut at = vec![None; inst.len()];
+    for (k, &c) in base.order.iter().enumerate() {
+        at[c] = Some(k);
+    }
+    // The base's neighbours of each city as surrogate nodes (0 = start,
+    // c + 1 = city c, n + 1 = end).
+    let n = base.order.len();
+    let node = |seq: &[usize], k: isize| -> usize {
+        if k < 0 {
+            0
+        } else if k as usize >= seq.len() {
+            inst.len() + 1
+        } else {
+            seq[k as usize] + 1
+        }
+    };
+    let around: Vec<(usize, usize)> = (0..n as isize)
+        .map(|k| (node(&base.order, k - 1), node(&base.order, k + 1)))
+        .collect();
+    orders
+        .iter()
+        .map(|o| {
+            let seq: Vec<usize> = o.iter().copied().filter(|&c| c < inst.len()).collect();
+            let wp = seq
+                .iter()
+                .map(|&c| at[c].map_or(inst.anchors[c], |k| base.waypoints[k]))
+                .collect();
+            let mut s = State { inst, seq, wp };
+            let changed: Vec<usize> = (0..s.seq.len())
+                .filter(|&k| {
+                    let c = s.seq[k];
+                    let (a, b) = (node(&s.seq, k as isize - 1), node(&s.seq, k as isize + 1));
+                    at[c].is_none_or(|j| {
+                        let (p, q) = around[j];
+                        !((a, b) == (p, q) || (a, b) == (q, p))
+                    })
+                })
+                .collect();
+            for _ in 0..2 {
+                for &k in &changed {
+                    s.solve_at(k);
+                }
+            }
+            s.length()
+        })
+        .collect()
+}
+
 /// The order search on the close-enough length, from `init` (e.g. the
 /// centre-based [`order::best_order`]; its indices are cities, `0..n`):
 /// 2-opt / or-opt with waypoint re-optimisation to a local optimum, then an

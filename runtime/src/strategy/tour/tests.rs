@@ -327,3 +327,44 @@ fn waypoints_of_a_fixed_order_are_coordinatewise_optimal() {
     assert!(t.length < tour_length(&inst, &[0, 1, 2, 3], &centres) - 1.0);
     assert!(t.length > 10.0);
 }
+
+#[test]
+fn neighbour_lengths_bound_the_optimum_and_see_the_changed_visits() {
+    // Twelve disks on a perturbed ring: every 2-opt and single-visit
+    // neighbour of a tour gets a length between its optimal waypoints'
+    // and the length with the base's waypoints left where they were.
+    let cities: Vec<Geometry> = (0..12)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 12.0;
+            let r = 5.0 + if k % 3 == 0 { 0.8 } else { -0.4 };
+            disk([r * a.cos(), r * a.sin()], 0.3 + 0.05 * (k % 4) as f64)
+        })
+        .collect();
+    let inst = Instance::new([6.5, 0.0], [6.5, 0.0], cities);
+    let order: Vec<usize> = vec![0, 1, 2, 3, 5, 4, 6, 7, 8, 10, 9, 11];
+    let base = optimize_waypoints(&inst, &order);
+    let moves = crate::strategy::moves::neighbours(&order);
+    let got = neighbour_lengths(&inst, &base, &moves);
+    assert_eq!(got.len(), moves.len());
+    let mut strictly_better_than_frozen = 0;
+    for (o, &l) in moves.iter().zip(&got) {
+        let opt = optimize_waypoints(&inst, o).length;
+        let wp: Vec<P> = o
+            .iter()
+            .map(|c| base.waypoints[order.iter().position(|x| x == c).unwrap()])
+            .collect();
+        let frozen = tour_length(&inst, o, &wp);
+        assert!(l >= opt - 1e-9, "{o:?}: {l} below the optimum {opt}");
+        assert!(l <= frozen + 1e-12, "{o:?}: {l} above the frozen {frozen}");
+        if l < frozen - 1e-6 {
+            strictly_better_than_frozen += 1;
+        }
+    }
+    // The re-placed visits matter on most neighbours.
+    assert!(strictly_better_than_frozen > moves.len() / 2);
+    // Undoing one of the base order's two swapped pairs shortens it, and
+    // the ranking sees that.
+    let fixed = vec![0, 1, 2, 3, 5, 4, 6, 7, 8, 9, 10, 11];
+    let k = moves.iter().position(|o| *o == fixed).unwrap();
+    assert!(got[k] < base.length - 0.1);
+}
