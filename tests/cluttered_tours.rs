@@ -180,6 +180,25 @@ fn check(seed: u64, n: usize, m: usize, kind: Cities) {
         "{name}: tf {tf} above the stop-at-every-centre bound {bound}"
     );
     eprintln!("{name}: tf {tf:.4}, bound {bound:.4}");
+    // No travel phase has intervals longer than twice the default step
+    // (0.25 s): a phase stretched over a mesh sized from the guess had
+    // 0.67 s intervals, and its route cut through two overlapping zones
+    // between nodes where no margin could hold it (runtime/src/strategy/
+    // sequenced.rs, `SequencedModel::cap_durations`).
+    let phases = v["discrete"]["phases"].as_array().expect("discrete phases");
+    for (k, ph) in phases.iter().enumerate().step_by(2) {
+        let t: Vec<f64> = ph["t"]
+            .as_array()
+            .expect("t")
+            .iter()
+            .map(|x| x.as_f64().expect("time"))
+            .collect();
+        let h = t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+        assert!(
+            h <= 2.0 * 0.25 + 1e-9,
+            "{name}: travel phase {k} has a {h} s interval"
+        );
+    }
     let dwell: f64 = inst.tau.iter().sum();
     assert!(tf > dwell, "{name}: tf {tf} below the total dwell {dwell}");
 }

@@ -225,6 +225,8 @@ pub struct SequencedModel<'a> {
     /// Latest time any phase may end, below the problem's own `tf` bound
     /// ([`SequencedModel::cap_time`]).
     time_cap: Option<f64>,
+    /// Longest duration of each phase ([`SequencedModel::cap_durations`]).
+    duration_cap: Option<Vec<f64>>,
 }
 
 /// The control values a point visit is pinned at: 0 clamped into the
@@ -596,7 +598,17 @@ impl<'a> SequencedModel<'a> {
             scratch: RefCell::new((vec![0.0; pne], vec![0.0; nbuf])),
             pin: Some(pin_values(problem)).filter(|u| differentiable_at(problem, u)),
             time_cap: None,
+            duration_cap: None,
         })
+    }
+
+    /// Caps the duration of each phase `k` at `caps[k]`: with intervals
+    /// sized from the guess, a phase the iterate stretches gets intervals
+    /// long enough to cut through forbidden zones between nodes, where no
+    /// margin holds it. The driver re-meshes a phase that ends on its cap.
+    pub fn cap_durations(mut self, caps: Vec<f64>) -> Self {
+        self.duration_cap = Some(caps);
+        self
     }
 
     /// Caps every phase's end time at `cap` (when below the problem's
@@ -698,7 +710,17 @@ impl Model for SequencedModel<'_> {
         PhaseBounds {
             t0,
             tf,
-            duration: (0.0, if ph.point { 0.0 } else { inf }),
+            duration: (
+                0.0,
+                if ph.point {
+                    0.0
+                } else {
+                    self.duration_cap
+                        .as_ref()
+                        .and_then(|c| c.get(k).copied())
+                        .unwrap_or(inf)
+                },
+            ),
             x_lo: p.states.iter().map(|s| s.lo).collect(),
             x_hi: p.states.iter().map(|s| s.hi).collect(),
             x0_lo: vec![-inf; nx],
@@ -875,6 +897,10 @@ impl Default for SequencedOptions {
         }
     }
 }
+
+/// How many times its mesh's duration a travel phase among forbidden
+/// zones may last ([`SequencedModel::cap_durations`]).
+const LEG_CAP: f64 = 2.0;
 
 /// The result of [`solve_sequenced`]: the outcome and the order solved.
 pub struct Sequenced {
@@ -1122,6 +1148,24 @@ pub fn solve_sequenced(
             width: 0.0,
             repairable: &|r: &Report| repairable(problem, r),
         };
+        // Travel phases among zones may last at most LEG_CAP times their
+        // mesh's duration (intervals at most LEG_CAP × step long).
+        let caps: Option<Vec<f64>> = zoned.then(|| {
+            mesh.iter()
+                .enumerate()
+                .map(|(k, m)| {
+                    if k % 2 == 0 {
+                        LEG_CAP * m.intervals.len() as f64 * opts.step / refine
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect()
+        });
+        let model = match caps.clone() {
+            Some(c) => model.cap_durations(c),
+            None => model,
+        };
         let (sol, report, stage) = solve_stage(problem, &model, &so, &judge, &mut timings, phase)?;
         stages.push(stage);
         if so.verbose {
@@ -1144,8 +1188,35 @@ pub fn solve_sequenced(
                 .last()
                 .is_some_and(|ph| ph.tf >= c - 1e-6 * (1.0 + c.abs()))
         });
+        // Travel phases that end on their duration cap: twice the
+        // intervals (and so twice the cap) and solve again.
+        let at_cap: Vec<usize> = caps
+            .as_ref()
+            .map(|c| {
+                sol.phases
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, ph)| {
+                        c.get(*k).is_some_and(|&m| {
+                            m.is_finite() && ph.tf - ph.t0 >= m * (1.0 - 1e-6) - 1e-9
+                        })
+                    })
+                    .map(|(k, _)| k)
+                    .collect()
+            })
+            .unwrap_or_default();
         prev = Some(sol.clone());
         last = Some((sol, report));
+        if !at_cap.is_empty() && attempt < opts.repairs && !verified {
+            if opts.solve.verbose {
+                eprintln!("sequenced: travel phases {at_cap:?} end on their duration cap; re-meshed with twice the intervals");
+            }
+            for &k in &at_cap {
+                let n = mesh[k].intervals.len();
+                mesh[k] = Mesh::uniform((2 * n).min(2000));
+            }
+            continue;
+        }
         if on_cap && attempt < opts.repairs {
             if opts.solve.verbose {
                 eprintln!("sequenced: the answer ends on the time cap; re-solving without it");
