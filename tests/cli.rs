@@ -118,10 +118,37 @@ fn unreadable_files_are_diagnostics() {
         err.starts_with("error[E0120]: cannot read `does/not/exist.tgx`"),
         "{err}"
     );
+    // The data file is named as the place, not the model's line 1.
     let (code, _, err) = tgxc(&["check", "examples/dtsp.tgx", "--data", "no-such.json"]);
     assert_eq!(code, 1);
+    assert_eq!(
+        err,
+        "error[E0120]: cannot read `no-such.json`: No such file or directory (os error 2)\n \
+         --> no-such.json\n  \
+         = help: check the path (it is read relative to the current directory)\n\
+         error: could not check `examples/dtsp.tgx` due to 1 previous error\n"
+    );
+    let (code, _, err) = tgxc(&["check", "examples/dtsp.tgx", "--data", "examples"]);
+    assert_eq!(code, 1);
     assert!(
-        err.starts_with("error[E0120]: cannot read `no-such.json`"),
+        err.contains(" --> examples\n  = help: this is a directory: give the path of a file\n"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_real_data_item_as_a_range_says_to_use_a_size() {
+    let (code, _, err) = tgxc(&["check", "tests/models/err/sem_data_range.tgx"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.starts_with(
+            "error[E0104]: an index must be an integer; `K` is a data item\n \
+             --> tests/models/err/sem_data_range.tgx:6:29\n"
+        ),
+        "{err}"
+    );
+    assert!(
+        err.contains("help: ranges and indices take sizes (the length of a data array, e.g. `N` in `data tau[N]`) or integer literals: declare an array whose length is the count, e.g. `data w[K]`, and write `1..K`"),
         "{err}"
     );
 }

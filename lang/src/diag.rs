@@ -279,6 +279,18 @@ fn render_one(
         p.wrap(sev_color, &head),
         p.wrap("1", &format!(": {}", d.message))
     );
+    // Nothing to point into (a file that could not be read): the file's
+    // name, no line.
+    if source.is_empty() && matches!(d.code, "E0120" | "E0117") {
+        let _ = writeln!(out, " {} {file_name}", p.wrap("1;34", "-->"));
+        for n in &d.notes {
+            let _ = writeln!(out, "  {} note: {n}", p.wrap("1;34", "="));
+        }
+        if let Some(h) = &d.help {
+            let _ = writeln!(out, "  {} help: {h}", p.wrap("1;34", "="));
+        }
+        return;
+    }
     let primary = clamp(d.primary.span, source);
     let (line, col) = ix.line_col(primary.start);
     // Labels: primary first, then secondary; grouped by line.

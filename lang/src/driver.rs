@@ -79,12 +79,24 @@ pub const E_IO: &str = "E0120";
 
 /// An I/O failure as a diagnostic (no source to point into).
 pub fn io_diagnostic(path: &str, e: &std::io::Error) -> Diagnostic {
+    let help = if std::path::Path::new(path).is_dir() {
+        "this is a directory: give the path of a file".to_string()
+    } else {
+        match e.kind() {
+            std::io::ErrorKind::NotFound => {
+                "check the path (it is read relative to the current directory)".to_string()
+            }
+            std::io::ErrorKind::PermissionDenied => "check the file's permissions".to_string(),
+            _ => "check that the path names a readable file".to_string(),
+        }
+    };
     Diagnostic::error(
         E_IO,
         format!("cannot read `{path}`: {e}"),
         Span::point(0),
         "",
     )
+    .with_help(help)
 }
 
 /// Checks model bytes, optionally against a data file's text.
@@ -170,11 +182,12 @@ pub fn check_files(model_path: &str, data_path: Option<&str>) -> Outcome {
                         format!("the data file `{p}` is not valid UTF-8"),
                         Span::point(0),
                         "",
-                    );
-                    return empty(model_path, d);
+                    )
+                    .with_help("save the data file as UTF-8 JSON");
+                    return empty(p, d);
                 }
             },
-            Err(e) => return empty(model_path, io_diagnostic(p, &e)),
+            Err(e) => return empty(p, io_diagnostic(p, &e)),
         },
         None => None,
     };

@@ -139,3 +139,27 @@ fn summary_sparsity_matches_whole_graph_derivatives() {
         );
     }
 }
+
+/// `let b_k = b_{k-1} + b_{k-1}` for `k = 1..depth`, used once in the
+/// dynamics: the value is a DAG of `depth` nodes, and each definition was
+/// lowered once per path to it (2^depth times: 26 levels 7.7 s, 59 never
+/// finished). Linear now (`KB::lets`).
+fn let_chain(depth: usize) -> String {
+    let mut s = String::from(
+        "problem letexp\ntime t in [0, tf], tf free in [0.1, 10]\nstate x, v\ncontrol u in [-1, 1]\nlet b0 = u\n",
+    );
+    for k in 1..=depth {
+        s.push_str(&format!("let b{k} = b{} + b{}\n", k - 1, k - 1));
+    }
+    s.push_str(&format!(
+        "dynamics {{ x' = v; v' = b{depth} / {} }}\nsubject to {{ x(t0) = 0; v(t0) = 0; x(tf) = 1; v(tf) = 0 }}\nminimize tf\n",
+        2f64.powi(depth as i32)
+    ));
+    s
+}
+
+#[test]
+fn a_chain_of_doubling_definitions_checks_in_linear_time() {
+    let out = scales("let chain", let_chain, 60, Duration::from_secs(5));
+    assert!(!out.has_errors(), "{}", out.render());
+}

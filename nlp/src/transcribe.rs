@@ -117,6 +117,16 @@ fn scale_of(lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// The largest scale a time range gives the phase's times. Users write a
+/// wide bound for "free" (`tf free in [0.1, 1e8]`); scaled by the range,
+/// `tf` lived in `[1e-9, 1]` and the interior point's tolerances and
+/// barrier, applied in scaled units, left the minimum time 2 at 2.1036
+/// (the error grew with the bound: 1e-7 at 1e2, 1.25e-5 at 1e4, 1.25e-3
+/// at 1e6). Every catalog and corpus model's range is at most this, so
+/// keeps its scale (states keep theirs: capping `x in [0, 1500]` of the
+/// hang glider took it to its iteration limit).
+pub const TIME_SCALE_CAP: f64 = 1e3;
+
 pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, SolveError> {
     let nph = model.num_phases();
     if nph == 0 {
@@ -184,7 +194,7 @@ pub(crate) fn layout(model: &dyn Model, opts: &SolveOptions) -> Result<Layout, S
         let ts = match (&opts.scaling, &manual) {
             (Scaling::None, _) => 1.0,
             (_, Some(ps)) => ps.t,
-            _ => scale_of(b.t0.0.min(b.tf.0), b.t0.1.max(b.tf.1)),
+            _ => scale_of(b.t0.0.min(b.tf.0), b.t0.1.max(b.tf.1)).min(TIME_SCALE_CAP),
         };
         if xs
             .iter()
@@ -401,6 +411,10 @@ fn end_guess(lo_end: f64, hi_end: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// A final-time range wider than this (relative to `1 + |lower bound|`) is
+/// guessed as if it had no upper bound.
+const WIDE_TIME: f64 = 1e6;
+
 fn time_guess(b: &PhaseBounds) -> (f64, f64) {
     let t0 = mid(b.t0.0, b.t0.1);
     let dur = match (b.duration.0.is_finite(), b.duration.1.is_finite()) {
@@ -408,7 +422,11 @@ fn time_guess(b: &PhaseBounds) -> (f64, f64) {
         (true, false) => b.duration.0.max(1.0),
         _ => 1.0,
     };
-    let tf = if b.tf.0.is_finite() && b.tf.1.is_finite() {
+    // A bound far above the lower one stands for "free": its midpoint
+    // (5e19 for `tf free in [0.1, 1e20]`) started the NLP where it never
+    // came back from (reported as diverging).
+    let wide = b.tf.1 - b.tf.0 > WIDE_TIME * (1.0 + b.tf.0.abs());
+    let tf = if b.tf.0.is_finite() && b.tf.1.is_finite() && !wide {
         0.5 * (b.tf.0 + b.tf.1)
     } else {
         (t0 + dur).clamp(b.tf.0, b.tf.1)

@@ -132,12 +132,21 @@ impl<'a> Lowerer<'a> {
                     }),
                     Some((sym, _)) => {
                         let what = sym_kind(sym);
-                        self.emit(err(
+                        let d = err(
                             "E0104",
                             format!("an index must be an integer; `{n}` is a {what}"),
                             e.span,
                             "not an integer",
-                        ));
+                        );
+                        // A scalar data item holds a real number even when
+                        // the file gives `2`: ranges need a size.
+                        let d = match sym {
+                            Sym::Data(_) => d.with_help(format!(
+                                "ranges and indices take sizes (the length of a data array, e.g. `N` in `data tau[N]`) or integer literals: declare an array whose length is the count, e.g. `data w[{n}]`, and write `1..{n}`"
+                            )),
+                            _ => d.with_help("use a loop variable, a size or an integer literal"),
+                        };
+                        self.emit(d);
                         None
                     }
                     None => {

@@ -444,6 +444,14 @@ impl<'a> Lowerer<'a> {
             ));
             return None;
         }
+        // Without arguments and outside every loop the value is the same
+        // at each use in this kernel.
+        let memo = params.is_none() && self.scopes.is_empty();
+        if memo {
+            if let Some(v) = kb.lets.get(&(k, ctx)) {
+                return v.clone();
+            }
+        }
         if self.let_depth >= MAX_LET_DEPTH {
             self.emit(err(
                 "E0118",
@@ -475,6 +483,9 @@ impl<'a> Lowerer<'a> {
         let v = self.try_expr(body, ctx, kb);
         self.let_depth -= 1;
         self.scopes.truncate(saved);
+        if memo {
+            kb.lets.insert((k, ctx), v.clone());
+        }
         v
     }
 

@@ -144,7 +144,7 @@ impl Val {
 }
 
 /// What kind of expression is being lowered.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Ctx {
     /// A pointwise expression; `what` names it in messages; `smooth` forbids
     /// non-differentiable constructs (dynamics).
@@ -168,6 +168,10 @@ enum Bound {
 struct KB {
     params: Vec<ParamRef>,
     vars: Vec<EndVar>,
+    /// Parameterless `let`s already lowered into this kernel, by definition
+    /// and context: a chain `let b1 = b0 + b0; let b2 = b1 + b1; …` was
+    /// lowered once per path, 2^depth times (59 levels ran for minutes).
+    lets: HashMap<(usize, Ctx), Option<Val>>,
 }
 
 impl KB {
