@@ -345,3 +345,26 @@ fn default_order_moves_run_within_an_iteration_budget() {
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&out2);
 }
+
+#[test]
+fn a_second_scheme_stopped_at_its_limit_does_not_replace_a_converged_answer() {
+    // Minimum time x'' = -x + u from (2, 0) to rest: tf = pi. The default
+    // (piecewise-constant, then a Hermite-Simpson re-solve) converged at
+    // 3.14175; the re-solve stopped at its iteration limit at 3.14037,
+    // below the optimum, and replaced it (exit 5).
+    let out = tmp("harmonic");
+    let (code, err, _) = solve_timed(
+        &root().join("tests/models/solve/harmonic_min_time.tgx"),
+        Path::new(""),
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    assert_eq!(v["status"], "optimal");
+    let tf = v["objective"].as_f64().expect("objective");
+    let pi = std::f64::consts::PI;
+    assert!(tf >= pi - 1e-9, "{tf} below the optimum pi");
+    assert!(tf < pi * (1.0 + 1e-4), "{tf} more than 1e-4 above pi");
+    let _ = std::fs::remove_dir_all(&out);
+}

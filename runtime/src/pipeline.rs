@@ -680,7 +680,12 @@ fn second_scheme(
     let first_objective = first.report.objective;
     match r {
         Ok(mut second) => {
+            // A second answer stopped at a limit does not replace a
+            // converged one (min-time harmonic oscillator: Hermite-Simpson
+            // at its iteration limit, 3.14037 below the optimum pi, replaced
+            // the converged 3.14175 and made the exit code 5).
             let kept = second.report.verified
+                && (converged(second.solution.status) || !converged(first.solution.status))
                 && second.report.objective
                     < first_objective - 1e-9 * first_objective.abs().max(1.0);
             let trial = SchemeTrial {

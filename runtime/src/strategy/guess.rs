@@ -873,7 +873,7 @@ pub fn seed_with_order(
                     match core_instance(problem, hints, &cities, &inst, &sur) {
                         Some(core) => {
                             // Both orders: neither cost ranks every
-                            // instance right (held-out family: the core
+                            // instance right (a second generated family: the core
                             // order 3.5 % shorter on one, 4.4 % longer on
                             // another), the order moves solve the other.
                             let order = tour::search(&core, &init, &opts).order;
