@@ -110,7 +110,8 @@ fn mesh_for(opts: &SolveOptions, k: usize) -> Result<Vec<f64>, SolveError> {
 }
 
 fn scale_of(lo: f64, hi: f64) -> f64 {
-    if lo.is_finite() && hi.is_finite() && hi - lo > 1e-12 {
+    // (`u in [-1e308, 1e308]`: the range overflows to infinity.)
+    if lo.is_finite() && hi.is_finite() && (hi - lo).is_finite() && hi - lo > 1e-12 {
         hi - lo
     } else {
         1.0

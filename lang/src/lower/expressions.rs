@@ -38,6 +38,79 @@ impl<'a> Lowerer<'a> {
             BinOp::Div => g.div(x, y),
             BinOp::Pow => g.pow(x, y),
         };
+        // Constant arithmetic that cannot be a number: a division by the
+        // constant 0 (`u / 0`), or constants folded to an infinity or NaN
+        // (`1e308 * 10`). They passed `check` and failed in `solve` with no
+        // place in the file.
+        let divisors: Vec<ExprId> = match &b {
+            Val::S(y) => vec![*y],
+            Val::V(ys) => ys.clone(),
+        };
+        if op == BinOp::Div && divisors.iter().any(|&y| self.g.as_const(y) == Some(0.0)) {
+            self.emit(
+                err(
+                    "E0126",
+                    "division by zero",
+                    span,
+                    "the divisor is the constant 0",
+                )
+                .with_help(
+                    "divide by a non-zero constant, or write the expression without the division",
+                ),
+            );
+            return None;
+        }
+        // Constant operands whose result is not finite (the graph folds
+        // only finite results, so it would stay a node).
+        let comps = |v: &Val| match v {
+            Val::S(x) => vec![*x],
+            Val::V(xs) => xs.clone(),
+        };
+        let (ca, cb) = (comps(&a), comps(&b));
+        let pairs: Vec<(ExprId, ExprId)> = if ca.len() == cb.len() {
+            ca.iter().copied().zip(cb.iter().copied()).collect()
+        } else if ca.len() == 1 {
+            cb.iter().map(|&y| (ca[0], y)).collect()
+        } else if cb.len() == 1 {
+            ca.iter().map(|&x| (x, cb[0])).collect()
+        } else {
+            Vec::new()
+        };
+        let bad = pairs.iter().find_map(|&(x, y)| {
+            let (x, y) = (self.g.as_const(x)?, self.g.as_const(y)?);
+            let v = match op {
+                BinOp::Add => x + y,
+                BinOp::Sub => x - y,
+                BinOp::Mul => x * y,
+                BinOp::Div => x / y,
+                BinOp::Pow => x.powf(y),
+            };
+            (!v.is_finite()).then_some(v)
+        });
+        if let Some(c) = bad {
+            self.emit(
+                err(
+                    "E0126",
+                    format!("this constant expression is not a finite number ({c})"),
+                    span,
+                    "evaluates to a non-finite constant",
+                )
+                .with_help("the numbers overflow f64 (about 1.8e308): rescale the model's units"),
+            );
+            return None;
+        }
+        let v = self.binop_values(op, a, b, span, f)?;
+        Some(v)
+    }
+
+    fn binop_values(
+        &mut self,
+        op: BinOp,
+        a: Val,
+        b: Val,
+        span: Span,
+        f: impl Fn(&mut Graph, ExprId, ExprId) -> ExprId,
+    ) -> Option<Val> {
         match (a, b) {
             (Val::S(x), Val::S(y)) => Some(Val::S(f(&mut self.g, x, y))),
             (Val::V(xs), Val::V(ys)) => {

@@ -32,6 +32,7 @@
 //! | E0121, E0122 | polygons: not convex, degenerate ([`crate::check`]); clockwise ones are W0154 |
 //! | E0124 | a functional of a forbidden set |
 //! | E0125 | an unbounded city (a half-space not intersected with a bounded set) |
+//! | E0126 | constant arithmetic that is not a number: division by the constant 0, overflow |
 //! | W0150 | disjointness of cities cannot be proven (shape kind, moving sets) |
 //! | W0151 | cities touch (meet on their boundaries only) |
 //! | W0152 | the data file has an item the model does not declare |
