@@ -368,3 +368,26 @@ fn a_second_scheme_stopped_at_its_limit_does_not_replace_a_converged_answer() {
     assert!(tf < pi * (1.0 + 1e-4), "{tf} more than 1e-4 above pi");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
+    // From the origin to (0, 0, 10) around the ball of radius 2 at
+    // (0, 0, 5): 2 sqrt(21) + 2 (pi - 2 acos(0.4)) = 10.8112 (tangents and
+    // the arc). The guess flew straight through the ball's centre, a saddle
+    // of the NLP, and the answer ended infeasible (exit 3); legs now go
+    // around forbidden cells (runtime/src/strategy/space.rs `detour`).
+    let out = tmp("ball3d");
+    let (code, err, _) = solve_timed(
+        &root().join("tests/models/solve/ball_on_the_axis_3d.tgx"),
+        Path::new(""),
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    let tf = v["objective"].as_f64().expect("objective");
+    let opt = 2.0 * 21f64.sqrt() + 2.0 * (std::f64::consts::PI - 2.0 * 0.4f64.acos());
+    assert!(tf >= opt - 1e-6, "{tf} below the optimum {opt}");
+    assert!(tf < opt * (1.0 + 1e-3), "{tf} more than 1e-3 above {opt}");
+    let _ = std::fs::remove_dir_all(&out);
+}

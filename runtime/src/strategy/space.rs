@@ -10,9 +10,10 @@
 //! neighbours reach most cheaply; each waypoint is the point of the cell
 //! nearest the segment between its neighbours, pulled toward the anchor.
 //! The guess flies the polyline rest to rest (accelerate, coast, brake
-//! for a double integrator) and dwells at each waypoint. Forbidden sets
-//! are not avoided by the guess (the NLP's rows push the route out of
-//! them); the exact verification judges the result.
+//! for a double integrator) and dwells at each waypoint. A leg through a
+//! static forbidden cell gets a corner beside it ([`detour`]; a straight
+//! guess through a ball's centre was a saddle the NLP did not leave); the
+//! NLP's rows keep the route out and the exact verification judges it.
 
 use std::sync::Arc;
 
@@ -208,6 +209,107 @@ fn samples(cell: &Cell) -> Option<Vec<Vec<f64>>> {
     Some(out)
 }
 
+/// The polyline of a guess leg from `a` to `b` around the forbidden cells
+/// `forbid` (each with its deepest point): where the straight leg passes
+/// through a cell, a corner is put outside it, beside the cell's deepest
+/// point on the side the leg passes (a fixed perpendicular when the leg
+/// goes through that point). A straight guess through the centre of a
+/// forbidden ball is a saddle of the NLP: it ended infeasible, where
+/// 0.05 off the axis verified.
+fn detour(a: &[f64], b: &[f64], forbid: &[(Cell, Vec<f64>)]) -> Vec<Vec<f64>> {
+    let mut poly = vec![a.to_vec(), b.to_vec()];
+    for (cell, c) in forbid {
+        // The first segment of the polyline through the cell.
+        let Some(i) = (0..poly.len() - 1).find(|&i| {
+            (0..=32).any(|k| {
+                let t = k as f64 / 32.0;
+                let p: Vec<f64> = poly[i]
+                    .iter()
+                    .zip(&poly[i + 1])
+                    .map(|(x, y)| x + t * (y - x))
+                    .collect();
+                depth(cell, &p) > 0.0
+            })
+        }) else {
+            continue;
+        };
+        let (p0, p1) = (poly[i].clone(), poly[i + 1].clone());
+        let len = dist(&p0, &p1);
+        if len <= 1e-12 {
+            continue;
+        }
+        let dir: Vec<f64> = p0.iter().zip(&p1).map(|(x, y)| (y - x) / len).collect();
+        let m = nearest_on(&p0, &p1, c);
+        let mut off: Vec<f64> = m.iter().zip(c).map(|(x, y)| x - y).collect();
+        let mut norm = off.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm < 1e-6 * (1.0 + len) {
+            // Through the deepest point: the axis least along the leg,
+            // made perpendicular to it.
+            let k = (0..dir.len())
+                .min_by(|&i, &j| dir[i].abs().total_cmp(&dir[j].abs()))
+                .unwrap_or(0);
+            off = (0..dir.len())
+                .map(|i| if i == k { 1.0 } else { 0.0 } - dir[k] * dir[i])
+                .collect();
+            norm = off.iter().map(|x| x * x).sum::<f64>().sqrt();
+        }
+        if norm <= 1e-12 {
+            continue;
+        }
+        let u: Vec<f64> = off.iter().map(|x| x / norm).collect();
+        let at = |r: f64| -> Vec<f64> { c.iter().zip(&u).map(|(x, y)| x + r * y).collect() };
+        // The cell's extent along `u` from its deepest point.
+        let mut r = 1e-3 * (1.0 + len);
+        let mut grown = 0;
+        while depth(cell, &at(r)) > 0.0 && grown < 60 {
+            r *= 2.0;
+            grown += 1;
+        }
+        if depth(cell, &at(r)) > 0.0 {
+            continue;
+        }
+        let (mut lo, mut hi) = (0.0, r);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if depth(cell, &at(mid)) > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        poly.insert(i + 1, at(1.25 * hi + 1e-3 * (1.0 + len)));
+    }
+    poly
+}
+
+/// The point at arc length `s` along `poly`, and the direction there.
+fn along_poly(poly: &[Vec<f64>], s: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut left = s.max(0.0);
+    let n = poly.len();
+    for i in 0..n.saturating_sub(1) {
+        let (p, q) = (&poly[i], &poly[i + 1]);
+        let l = dist(p, q);
+        if left <= l || i + 2 == n {
+            let t = if l > 1e-12 { (left / l).min(1.0) } else { 0.0 };
+            let at = p.iter().zip(q).map(|(x, y)| x + t * (y - x)).collect();
+            let d = if l > 1e-12 {
+                p.iter().zip(q).map(|(x, y)| (y - x) / l).collect()
+            } else {
+                vec![0.0; p.len()]
+            };
+            return (at, d);
+        }
+        left -= l;
+    }
+    let last = poly.last().cloned().unwrap_or_default();
+    let d = vec![0.0; last.len()];
+    (last, d)
+}
+
+fn polyline_len(poly: &[Vec<f64>]) -> f64 {
+    poly.windows(2).map(|w| dist(&w[0], &w[1])).sum()
+}
+
 fn dist(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
         .zip(b)
@@ -343,6 +445,21 @@ pub fn seed(
             }
         }
     }
+    // Static forbidden cells of the label's dimension, each with its
+    // deepest point (guess legs go around them).
+    let mut forbid: Vec<(Cell, Vec<f64>)> = Vec::new();
+    for fam in problem.sets.iter().filter(|f| f.role == SetRole::Forbidden) {
+        for m in fam.members.iter().filter(|m| m.window.is_none()) {
+            let Some(shape) = m.shape.as_ref().filter(|s| s.dim() == Some(d)) else {
+                continue;
+            };
+            for c in cells(shape).unwrap_or_default() {
+                if let Some(a) = anchor(&c) {
+                    forbid.push((c, a));
+                }
+            }
+        }
+    }
     let n = sites.len();
     let start = sh
         .start
@@ -417,20 +534,20 @@ pub fn seed(
     let mut stops_pts = vec![start.clone()];
     stops_pts.extend(way.iter().cloned());
     stops_pts.push(end.clone());
-    // Per leg: (t_start, duration, from, to).
-    let mut legs: Vec<(f64, f64, Vec<f64>, Vec<f64>)> = Vec::with_capacity(k + 1);
+    // Per leg: (t_start, duration, polyline around the forbidden cells).
+    let mut legs: Vec<(f64, f64, Vec<Vec<f64>>)> = Vec::with_capacity(k + 1);
     let mut stops = Vec::with_capacity(k);
     let mut t = 0.0;
     let mut length = 0.0;
     for l in 0..=k {
-        let (a, b) = (&stops_pts[l], &stops_pts[l + 1]);
-        let len = dist(a, b);
+        let poly = detour(&stops_pts[l], &stops_pts[l + 1], &forbid);
+        let len = polyline_len(&poly);
         length += len;
         let dur = match profile {
             Some(p) => p.duration(len),
             None => len / speed.max(1e-9),
         };
-        legs.push((t, dur, a.clone(), b.clone()));
+        legs.push((t, dur, poly));
         t += dur;
         if l < k {
             let arrive = t;
@@ -459,13 +576,8 @@ pub fn seed(
         let mut u = umid.clone();
         // The leg flown at `tau`, or the dwell after it.
         let li = legs.partition_point(|l| l.0 <= tau).saturating_sub(1);
-        let (ts, dur, a, b) = &legs[li.min(legs.len() - 1)];
-        let len = dist(a, b);
-        let dir: Vec<f64> = if len > 1e-12 {
-            a.iter().zip(b).map(|(x, y)| (y - x) / len).collect()
-        } else {
-            vec![0.0; a.len()]
-        };
+        let (ts, dur, poly) = &legs[li.min(legs.len() - 1)];
+        let len = polyline_len(poly);
         let s = (tau - ts).clamp(0.0, *dur);
         let (along, sp, ac) = match profile {
             Some(p) => p.at(len, *dur, s),
@@ -476,8 +588,9 @@ pub fn seed(
         };
         // Past the leg's end: dwelling at rest.
         let moving = tau - ts < *dur;
+        let (at, dir) = along_poly(poly, along.min(len));
         for k in 0..pos.len() {
-            x[pos[k]] = a[k] + along.min(len) * dir[k];
+            x[pos[k]] = at[k];
             let w = if moving { sp * dir[k] } else { 0.0 };
             if let Some(v) = &vel {
                 x[v[k]] = w;
