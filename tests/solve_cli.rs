@@ -352,21 +352,12 @@ fn a_second_scheme_stopped_at_its_limit_does_not_replace_a_converged_answer() {
     // (piecewise-constant, then a Hermite-Simpson re-solve) converged at
     // 3.14175; the re-solve stopped at its iteration limit at 3.14037,
     // below the optimum, and replaced it (exit 5).
-    let out = tmp("harmonic");
-    let (code, err, _) = solve_timed(
-        &root().join("tests/models/solve/harmonic_min_time.tgx"),
-        Path::new(""),
-        &out,
-    );
-    assert_eq!(code, 0, "{err}");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    let v = solve_model_verified("harmonic_min_time.tgx");
     assert_eq!(v["status"], "optimal");
     let tf = v["objective"].as_f64().expect("objective");
     let pi = std::f64::consts::PI;
     assert!(tf >= pi - 1e-9, "{tf} below the optimum pi");
     assert!(tf < pi * (1.0 + 1e-4), "{tf} more than 1e-4 above pi");
-    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]
@@ -376,18 +367,25 @@ fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
     // the arc). The guess flew straight through the ball's centre, a saddle
     // of the NLP, and the answer ended infeasible (exit 3); legs now go
     // around forbidden cells (runtime/src/strategy/space.rs `detour`).
-    let out = tmp("ball3d");
-    let (code, err, _) = solve_timed(
-        &root().join("tests/models/solve/ball_on_the_axis_3d.tgx"),
-        Path::new(""),
-        &out,
-    );
-    assert_eq!(code, 0, "{err}");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    let v = solve_model_verified("ball_on_the_axis_3d.tgx");
     let tf = v["objective"].as_f64().expect("objective");
     let opt = 2.0 * 21f64.sqrt() + 2.0 * (std::f64::consts::PI - 2.0 * 0.4f64.acos());
     assert!(tf >= opt - 1e-6, "{tf} below the optimum {opt}");
     assert!(tf < opt * (1.0 + 1e-3), "{tf} more than 1e-3 above {opt}");
+}
+
+/// Solves `tests/models/solve/<model>` (no data), asserts exit 0 and
+/// returns `solution.json`.
+fn solve_model_verified(model: &str) -> serde_json::Value {
+    let out = tmp(model);
+    let (code, err, _) = solve_timed(
+        &root().join("tests/models/solve").join(model),
+        Path::new(""),
+        &out,
+    );
+    assert_eq!(code, 0, "{model}: {err}");
+    let v =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
     let _ = std::fs::remove_dir_all(&out);
+    v
 }

@@ -526,12 +526,17 @@ impl<'a> Lowerer<'a> {
             }
         }
         if self.let_depth >= MAX_LET_DEPTH {
-            self.emit(err(
-                "E0118",
-                "definitions nest too deeply (recursive `let`?)",
-                e.span,
-                "here",
-            ));
+            self.emit(
+                err(
+                    "E0118",
+                    "definitions nest too deeply (recursive `let`?)",
+                    e.span,
+                    "here",
+                )
+                .with_help(format!(
+                    "a `let` may not use itself, directly or through others, and definitions nest at most {MAX_LET_DEPTH} deep"
+                )),
+            );
             return None;
         }
         // arguments are bound by name; outer loop variables stay visible

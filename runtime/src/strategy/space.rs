@@ -268,18 +268,30 @@ fn detour(a: &[f64], b: &[f64], forbid: &[(Cell, Vec<f64>)]) -> Vec<Vec<f64>> {
         if depth(cell, &at(r)) > 0.0 {
             continue;
         }
-        let (mut lo, mut hi) = (0.0, r);
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if depth(cell, &at(mid)) > 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let (_, hi) = bisect_boundary(cell, 0.0, r, &at);
         poly.insert(i + 1, at(1.25 * hi + 1e-3 * (1.0 + len)));
     }
     poly
+}
+
+/// The crossing of the cell's boundary on the path `at(s)`, `s` in
+/// `[lo, hi]` with `at(lo)` inside and `at(hi)` outside: the bracket after
+/// 40 bisections.
+fn bisect_boundary(
+    cell: &Cell,
+    mut lo: f64,
+    mut hi: f64,
+    at: &dyn Fn(f64) -> Vec<f64>,
+) -> (f64, f64) {
+    for _ in 0..40 {
+        let m = 0.5 * (lo + hi);
+        if depth(cell, &at(m)) > 0.0 {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    (lo, hi)
 }
 
 /// The point at arc length `s` along `poly`, and the direction there.
@@ -343,16 +355,7 @@ fn toward(cell: &Cell, anchor: &[f64], q: &[f64], inset: f64) -> Vec<f64> {
     let s = if depth(cell, &at(1.0)) > 0.0 {
         1.0
     } else {
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..40 {
-            let m = 0.5 * (lo + hi);
-            if depth(cell, &at(m)) > 0.0 {
-                lo = m;
-            } else {
-                hi = m;
-            }
-        }
-        lo
+        bisect_boundary(cell, 0.0, 1.0, &at).0
     };
     at(s * (1.0 - inset))
 }
