@@ -153,11 +153,17 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
             out.push(
                 Diagnostic::warning(
                     "W0150",
-                    format!("cannot prove that the cities of `{}` are disjoint", s.name),
+                    // A single city has no members to compare: what is not
+                    // checked is its overlap with the other cities.
+                    if s.index.is_none() {
+                        format!("cannot prove that `{}` is disjoint from the other cities", s.name)
+                    } else {
+                        format!("cannot prove that the cities of `{}` are disjoint", s.name)
+                    },
                     span,
                     "shape not checked",
                 )
-                .with_note("disjointness is proven for disks, balls, ellipses and boxes; the paper requires disjoint cities"),
+                .with_note("disjointness is proven for disks, balls, ellipses and boxes (not set algebra); the paper requires disjoint cities"),
             );
             continue;
         }
