@@ -373,7 +373,8 @@ fn clip(poly: &[[f64; 2]], n: [f64; 2], b: f64) -> Vec<[f64; 2]> {
     out
 }
 
-fn area(poly: &[[f64; 2]]) -> f64 {
+/// Signed area of a plane polygon (positive counter-clockwise).
+pub fn area(poly: &[[f64; 2]]) -> f64 {
     let k = poly.len();
     0.5 * (0..k)
         .map(|i| {

@@ -43,6 +43,7 @@ use crate::data::{self, DataFile, DataValue, Dim, SizeEnv, SizeOrigin};
 use crate::diag::Diagnostic;
 use crate::ir::*;
 
+mod arith;
 mod bindings;
 mod constraints;
 mod data_items;

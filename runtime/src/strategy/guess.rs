@@ -705,15 +705,7 @@ fn dwell_cores(
                         ((hi[0] - lo[0]) * (hi[1] - lo[1]) / std::f64::consts::PI).sqrt()
                     }
                     Geometry::Polygon { vertices } => {
-                        let k = vertices.len();
-                        let a = 0.5
-                            * (0..k)
-                                .map(|i| {
-                                    let (u, v) = (vertices[i], vertices[(i + 1) % k]);
-                                    u[0] * v[1] - v[0] * u[1]
-                                })
-                                .sum::<f64>();
-                        (a.abs() / std::f64::consts::PI).sqrt()
+                        (tgx_problem::shape::area(vertices).abs() / std::f64::consts::PI).sqrt()
                     }
                 };
                 let half = 0.5 * speed * d / r.max(1e-12);
