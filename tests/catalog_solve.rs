@@ -149,10 +149,18 @@ fn op_example_reaches_the_exact_optimum() {
     assert!((score - 48.1).abs() < 1e-6, "score {score}");
 }
 
+/// Orienteering with neighbourhoods: every score is earned (their sum is
+/// 56.6, the most there is) with each city's return at least its `rmin`
+/// in the exact replay. Before thresholds were read off the objective the
+/// route passed through every city and scored 21.4.
 #[test]
-fn op_with_neighbourhoods_and_return_verifies() {
+fn op_with_neighbourhoods_earns_every_score() {
     let v = example("op_nbd");
-    assert!(objective(&v) >= 12.7 - 1e-6, "{}", objective(&v));
+    assert!((objective(&v) - 56.6).abs() < 1e-9, "{}", objective(&v));
+    for f in v["functionals"].as_array().expect("functionals") {
+        let r = f["value"].as_f64().expect("value");
+        assert!(r >= 0.2, "{}: {r} below rmin 0.2", f["name"]);
+    }
 }
 
 /// Kinematic TSP example (double integrator, ‖v‖ ≤ 3, ‖a‖ ≤ 1.5).

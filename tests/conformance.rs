@@ -7,7 +7,8 @@
 //! Each cell is one city `C` of that form and a holonomic point
 //! `p' = w`, `|w| <= 1`, from and back to the origin in minimum time. The
 //! optimum is analytic: `2 d(0, C)` to touch the city (`W`, `D`), plus the
-//! dwell for `T` and `R` (rate 1), and `2 d - 10` for `tf - S[C](10)`.
+//! dwell for `T` and `R` (rate 1), `2 d - 10` for `tf - S[C](10)` and
+//! `2 d + 1.5 - 10` for the neighbourhood score `tf - S[C](10, R[C](1), 1.5)`.
 //! Shapes are placed along the first axis so `d(0, C)` is known exactly.
 
 use std::path::PathBuf;
@@ -93,15 +94,23 @@ fn instance(form: &str, d: usize) -> Instance {
     }
 }
 
-/// The constraint and objective of a functional, and the optimum given
-/// the distance.
-fn functional(f: &str) -> (&'static str, &'static str, fn(f64) -> f64) {
+/// A cell's constraint and objective, and the optimum given the distance.
+type Use = (&'static str, &'static str, fn(f64) -> f64);
+
+/// The uses of a functional in the matrix (each of its forms).
+fn functional(f: &str) -> Vec<Use> {
     match f {
-        "W" => ("W[C] = 1", "tf", |d| 2.0 * d),
-        "D" => ("D[C] >= 2", "tf", |d| 2.0 * d),
-        "T" => ("T[C] >= 1.5", "tf", |d| 2.0 * d + 1.5),
-        "R" => ("R[C](1) >= 1.5", "tf", |d| 2.0 * d + 1.5),
-        "S" => ("tf <= 100", "tf - S[C](10)", |d| 2.0 * d - 10.0),
+        "W" => vec![("W[C] = 1", "tf", |d| 2.0 * d)],
+        "D" => vec![("D[C] >= 2", "tf", |d| 2.0 * d)],
+        "T" => vec![("T[C] >= 1.5", "tf", |d| 2.0 * d + 1.5)],
+        "R" => vec![("R[C](1) >= 1.5", "tf", |d| 2.0 * d + 1.5)],
+        "S" => vec![
+            ("tf <= 100", "tf - S[C](10)", |d| 2.0 * d - 10.0),
+            // The score is earned only with the return at its threshold.
+            ("tf <= 100", "tf - S[C](10, R[C](1), 1.5)", |d| {
+                2.0 * d + 1.5 - 10.0
+            }),
+        ],
         other => panic!("no conformance objective for the functional `{other}`: add one"),
     }
 }
@@ -150,10 +159,16 @@ fn every_set_form_dimension_and_functional_solves_or_is_rejected() {
     let mut table = Vec::new();
     for form in &forms {
         for d in 1..=3 {
-            for f in tgx_lang::lower::FUNCTIONALS {
-                let (constraint, objective, optimum) = functional(f);
-                let cell = format!("{form} {d}D {f}");
-                let file = dir.join(format!("{form}_{d}_{f}.tgx"));
+            for (f, v, (constraint, objective, optimum)) in
+                tgx_lang::lower::FUNCTIONALS.iter().flat_map(|f| {
+                    functional(f)
+                        .into_iter()
+                        .enumerate()
+                        .map(move |(v, u)| (f, v, u))
+                })
+            {
+                let cell = format!("{form} {d}D {f} ({objective})");
+                let file = dir.join(format!("{form}_{d}_{f}{v}.tgx"));
                 let (set, expect) = match instance(form, d) {
                     Instance::Solve { set, dist } => (set, Some(optimum(dist))),
                     Instance::Reject => {
@@ -183,7 +198,7 @@ fn every_set_form_dimension_and_functional_solves_or_is_rejected() {
                     ));
                     continue;
                 }
-                let out = dir.join(format!("{form}_{d}_{f}"));
+                let out = dir.join(format!("{form}_{d}_{f}{v}"));
                 let run = tgxc(&[
                     "solve".as_ref(),
                     file.as_os_str(),

@@ -374,6 +374,32 @@ fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
     assert!(tf < opt * (1.0 + 1e-3), "{tf} more than 1e-3 above {opt}");
 }
 
+#[test]
+fn neighbourhood_scores_pick_the_best_subset_and_meet_their_thresholds() {
+    // Scores earned only when a city's return reaches its threshold
+    // (`S[C](sigma, R[C](1), 2)`): the best subset within tf <= 15 is
+    // {C1, C2} (14); {C1, C3} (13) fits with a dwell of 2 s counted in
+    // full for C1, though the way to C2 passes through C1. Before the
+    // thresholds were read off the objective (the step has no slope),
+    // every such objective solved to 0.
+    let v = solve_model_verified("thresholds_on_a_line.tgx");
+    let j = v["objective"].as_f64().expect("objective");
+    assert!((j - 14.0).abs() < 1e-9, "objective {j}, optimum 14");
+    let names: Vec<&str> = v["order_families"]
+        .as_array()
+        .expect("order")
+        .iter()
+        .filter_map(|c| c.as_str())
+        .collect();
+    assert_eq!(names, ["C1", "C2"]);
+    for f in v["functionals"].as_array().expect("functionals") {
+        if ["R[C1]", "R[C2]"].contains(&f["name"].as_str().unwrap_or("")) {
+            let r = f["value"].as_f64().expect("value");
+            assert!(r >= 2.0, "{}: {r} below its threshold 2", f["name"]);
+        }
+    }
+}
+
 /// Solves `tests/models/solve/<model>` (no data), asserts exit 0 and
 /// returns `solution.json`.
 fn solve_model_verified(model: &str) -> serde_json::Value {

@@ -250,6 +250,11 @@ pub struct Hints {
     /// when non-zero, e.g. the score `sigma[i]` of `W[C[i]]` in a maximised
     /// orienteering objective.
     pub scores: Vec<Option<f64>>,
+    /// Per functional, a reward earned at a threshold: `(min, reward)`
+    /// when the objective (minimised) drops by `reward > 0` where the
+    /// functional reaches `min` and is flat on either side, e.g. the
+    /// neighbourhood score `S(sigma, R, rmin)` (reward `sigma`).
+    pub thresholds: Vec<Option<(f64, f64)>>,
     /// Upper bound on `tf - t0` from an endpoint row (a travel budget).
     pub time_budget: Option<f64>,
 }

@@ -77,7 +77,7 @@ fn run(set: &str, file: &str, opts: &SearchOptions) -> Run {
     let budget = budget * MARGIN;
     let t = Instant::now();
     let required = vec![false; inst.len()];
-    let tr = tour::orienteering(&inst, &scores, &required, budget, opts);
+    let tr = tour::orienteering(&inst, &scores, &required, &[], budget, opts);
     let secs = t.elapsed().as_secs_f64();
     let score: f64 = tr.order.iter().map(|&c| scores[c]).sum();
     let check = tour::tour_length(&inst, &tr.order, &tr.waypoints);

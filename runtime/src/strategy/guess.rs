@@ -145,6 +145,14 @@ pub fn infer_hints(problem: &Problem) -> Result<Hints, EvalError> {
             }
         }
     }
+    let nf = problem.functionals.len();
+    if h.thresholds.len() != nf {
+        let je = dense_jac(&problem.endpoint.f, &vec![0.0; problem.ne()])?;
+        let head = 2 + 2 * nx;
+        h.thresholds = (0..nf)
+            .map(|k| threshold(problem, head + k, je[0][head + k]))
+            .collect::<Result<_, _>>()?;
+    }
     if let Some(pos) = h.position {
         let j = dense_jac(&problem.dynamics, &v)?;
         let d: Vec<Option<usize>> = pos.iter().map(|&p| unit(&j[p])).collect();
@@ -284,6 +292,61 @@ pub(super) fn endpoint_fixes(
         }
     }
     Ok((start, end, out0, je))
+}
+
+/// Largest functional value [`threshold`] looks for a step below.
+const THRESHOLD_RANGE: f64 = 1e9;
+
+/// The step of the objective in the endpoint input `i` (a functional),
+/// the others at 0: `(min, reward)` when `J` is flat with slope `slope`
+/// (= 0) at 0, drops by `reward > 0` at `min` in `(0, THRESHOLD_RANGE]`
+/// and is flat up to the range (bisection to the last bit; checked at
+/// points on either side).
+fn threshold(problem: &Problem, i: usize, slope: f64) -> Result<Option<(f64, f64)>, EvalError> {
+    if slope != 0.0 {
+        return Ok(None);
+    }
+    let ep = &problem.endpoint;
+    let mut e = vec![0.0; problem.ne()];
+    let mut out = vec![0.0; ep.lo.len() + 1];
+    let mut j = |x: f64| -> Result<f64, EvalError> {
+        e[i] = x;
+        ep.f.kernel.eval(&e, &ep.f.params, &mut out)?;
+        Ok(out[0])
+    };
+    let (below, above) = (j(0.0)?, j(THRESHOLD_RANGE)?);
+    let reward = below - above;
+    if !reward.is_finite() || reward <= 1e-12 * (1.0 + below.abs()) {
+        return Ok(None);
+    }
+    let (mut lo, mut hi) = (0.0_f64, THRESHOLD_RANGE);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if j(mid)? == above {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    // One clean step: the objective takes only its two values around it.
+    for x in [
+        0.5 * hi,
+        0.9 * hi,
+        lo,
+        hi,
+        1.1 * hi + 1e-9,
+        2.0 * hi + 1.0,
+        0.5 * (hi + THRESHOLD_RANGE),
+    ] {
+        let want = if x < hi { below } else { above };
+        if x <= THRESHOLD_RANGE && j(x)? != want {
+            return Ok(None);
+        }
+    }
+    Ok(Some((hi, reward)))
 }
 
 /// A state `θ` with `(x', y') = V (cos θ, sin θ)` for the position states,
@@ -457,8 +520,9 @@ pub const INSET: f64 = 0.25;
 pub const POINT_INSET: f64 = 0.04;
 
 /// Per city member (in `cities` order): its score (sum of the rewards of
-/// its `W` functionals) and whether some functional on it has a positive
-/// lower bound (a visit is required).
+/// its `W` functionals and of its thresholded ones, [`Hints::thresholds`])
+/// and whether some functional on it has a positive lower bound (a visit
+/// is required).
 fn member_scores(
     problem: &Problem,
     hints: &Hints,
@@ -479,6 +543,9 @@ fn member_scores(
             if let Some(Some(s)) = hints.scores.get(k) {
                 score[c] += s;
             }
+        }
+        if let Some(Some((_, reward))) = hints.thresholds.get(k) {
+            score[c] += reward;
         }
     }
     (score, required)
@@ -699,15 +766,7 @@ fn dwell_cores(
                 if d <= 0.0 {
                     return g.clone();
                 }
-                let r = match g {
-                    Geometry::Ellipse { axes, .. } => (axes[0] * axes[1]).sqrt(),
-                    Geometry::Box { lo, hi } => {
-                        ((hi[0] - lo[0]) * (hi[1] - lo[1]) / std::f64::consts::PI).sqrt()
-                    }
-                    Geometry::Polygon { vertices } => {
-                        (tgx_problem::shape::area(vertices).abs() / std::f64::consts::PI).sqrt()
-                    }
-                };
+                let r = mean_radius(g);
                 let half = 0.5 * speed * d / r.max(1e-12);
                 let s = (1.0 - half * half).max(0.0).sqrt().max(CORE_MIN);
                 let at = |q: [f64; 2]| [p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])];
@@ -854,7 +913,17 @@ pub fn seed_with_order(
                         .map(|k| dwell_of(problem, hints, cities[k]))
                         .sum();
                     let budget = ((tb - dwell) * vm * 0.999).max(0.0);
-                    tour::orienteering(&inst, &score, &required, budget, &opts)
+                    // Optional members spend their dwell only when visited,
+                    // less a radius of it spent on the way through.
+                    let service: Vec<f64> = (0..n)
+                        .map(|k| match required[k] {
+                            true => 0.0,
+                            false => (dwell_of(problem, hints, cities[k]) * vm
+                                - mean_radius(&inst.cities[k]))
+                            .max(0.0),
+                        })
+                        .collect();
+                    tour::orienteering(&inst, &score, &required, &service, budget, &opts)
                 }
                 None => {
                     let ids: Vec<usize> = (1..=n).collect();
@@ -1245,14 +1314,63 @@ impl Profile {
 /// Dwell of a member in the guess: the largest lower bound of a
 /// time-on-task functional on it, plus 10%.
 pub(super) fn dwell_of(problem: &Problem, hints: &Hints, c: (usize, usize)) -> f64 {
-    problem
-        .functionals
-        .iter()
-        .zip(&hints.lower_bounds)
-        .filter(|(f, _)| matches!(f.kind, FunctionalKind::TimeOnTask) && (f.family, f.member) == c)
-        .filter_map(|(_, b)| *b)
-        .fold(0.0, f64::max)
-        * 1.1
+    let mut dwell = 0.0_f64;
+    for (k, f) in problem.functionals.iter().enumerate() {
+        if (f.family, f.member) != c {
+            continue;
+        }
+        // The functional's least value wanted: a lower bound, or the
+        // threshold of its reward (met when the member is visited).
+        let lb = hints.lower_bounds.get(k).copied().flatten();
+        let th = hints.thresholds.get(k).copied().flatten().map(|t| t.0);
+        let Some(want) = lb.into_iter().chain(th).reduce(f64::max) else {
+            continue;
+        };
+        let need = match &f.kind {
+            FunctionalKind::TimeOnTask => want,
+            FunctionalKind::Return(rate) => {
+                rate_inside(problem, hints, c, rate).map_or(0.0, |r| want / r)
+            }
+            FunctionalKind::Walk | FunctionalKind::Degree => 0.0,
+        };
+        if need.is_finite() {
+            dwell = dwell.max(need);
+        }
+    }
+    dwell * 1.1
+}
+
+/// The radius of the disk with the area of `g`.
+fn mean_radius(g: &Geometry) -> f64 {
+    match g {
+        Geometry::Ellipse { axes, .. } => (axes[0] * axes[1]).sqrt(),
+        Geometry::Box { lo, hi } => {
+            ((hi[0] - lo[0]) * (hi[1] - lo[1]) / std::f64::consts::PI).sqrt()
+        }
+        Geometry::Polygon { vertices } => {
+            (tgx_problem::shape::area(vertices).abs() / std::f64::consts::PI).sqrt()
+        }
+    }
+}
+
+/// The rate of a return functional `R[c](rate)` at the centre of member
+/// `c` (the other variables at the probe point), when positive.
+fn rate_inside(
+    problem: &Problem,
+    hints: &Hints,
+    c: (usize, usize),
+    rate: &crate::tgraph::Bound,
+) -> Option<f64> {
+    let mut v = probe_point(problem);
+    let g = problem.sets.get(c.0)?.members.get(c.1)?.geometry.as_ref()?;
+    if let Some(pos) = hints.position {
+        let ctr = crate::plane::center(g);
+        v[pos[0]] = ctr[0];
+        v[pos[1]] = ctr[1];
+    }
+    let mut out = [0.0];
+    rate.kernel.eval(&v, &rate.params, &mut out).ok()?;
+    (out[0] > 0.0 && out[0].is_finite()).then_some(out[0])
 }
 
 pub(super) fn mid_of(lo: f64, hi: f64) -> f64 {

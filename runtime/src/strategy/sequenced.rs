@@ -196,6 +196,10 @@ enum RowKind {
     City(usize, usize),
 }
 
+/// Relative margin of a threshold row over the threshold (the exact check
+/// replays the functional; the reward is all or nothing).
+const THRESHOLD_MARGIN: f64 = 1e-6;
+
 /// The multi-phase model of the sequenced strategy for one visiting order.
 pub struct SequencedModel<'a> {
     problem: &'a Problem,
@@ -218,6 +222,9 @@ pub struct SequencedModel<'a> {
     end_hess_map: Vec<Vec<(usize, f64)>>,
     nb: usize,
     nlink: usize,
+    /// Rows `pe[i] >= lo` after the linkage, `(i, lo)`: the threshold of a
+    /// visited member's reward ([`Hints::thresholds`](crate::tgraph::Hints)).
+    thresholds: Vec<(usize, f64)>,
     scratch: RefCell<(Vec<f64>, Vec<f64>)>,
     /// Controls of point visits pinned at [`pin_values`] (when every
     /// kernel is differentiable there).
@@ -310,13 +317,14 @@ impl<'a> SequencedModel<'a> {
             }
         }
         let visit_of = |f: usize, m: usize| order.iter().position(|&c| c == (f, m));
+        let hints = guess::infer_hints(problem).ok();
         let position: Vec<usize> = match space::dimension(problem) {
             Some(d) => space::infer(problem, d)
                 .ok()
                 .flatten()
                 .map_or_else(Vec::new, |h| h.position),
-            None => guess::infer_hints(problem)
-                .ok()
+            None => hints
+                .as_ref()
                 .and_then(|h| h.position)
                 .map_or_else(Vec::new, |p| p.to_vec()),
         };
@@ -514,7 +522,22 @@ impl<'a> SequencedModel<'a> {
         let ek = &problem.endpoint.f.kernel;
         let nb = problem.endpoint.lo.len();
         let nlink = (nph - 1) * (1 + nx);
-        let mut end_jac = Pattern::new(1 + nb + nlink, ne);
+        // A visited member's thresholded reward is earned: its functional
+        // at least the threshold, with a margin for the exact replay.
+        let thresholds: Vec<(usize, f64)> = hints
+            .as_ref()
+            .map(|h| h.thresholds.as_slice())
+            .unwrap_or_default()
+            .iter()
+            .enumerate()
+            .filter_map(|(fi, t)| {
+                let (min, _) = (*t)?;
+                let f = problem.functionals.get(fi)?;
+                visit_of(f.family, f.member)?;
+                Some((head + fi, min + THRESHOLD_MARGIN * (1.0 + min.abs())))
+            })
+            .collect();
+        let mut end_jac = Pattern::new(1 + nb + nlink + thresholds.len(), ne);
         let mut jat: BTreeMap<(usize, usize), usize> = BTreeMap::new();
         let ejp = ek.jac_pattern();
         let mut end_jac_map = Vec::with_capacity(ejp.nnz());
@@ -548,6 +571,13 @@ impl<'a> SequencedModel<'a> {
                 end_jac_const.push((end_jac.nnz() - 1, -1.0));
                 row += 1;
             }
+        }
+        for &(i, _) in &thresholds {
+            for &(j, a) in &map[i] {
+                end_jac.push(row, j);
+                end_jac_const.push((end_jac.nnz() - 1, a));
+            }
+            row += 1;
         }
 
         // Endpoint Hessian: Aᵀ H A on the lower triangle.
@@ -595,6 +625,7 @@ impl<'a> SequencedModel<'a> {
             end_hess_map,
             nb,
             nlink,
+            thresholds,
             scratch: RefCell::new((vec![0.0; pne], vec![0.0; nbuf])),
             pin: Some(pin_values(problem)).filter(|u| differentiable_at(problem, u)),
             time_cap: None,
@@ -765,7 +796,7 @@ impl Model for SequencedModel<'_> {
     }
 
     fn num_endpoint(&self) -> usize {
-        self.nb + self.nlink
+        self.nb + self.nlink + self.thresholds.len()
     }
     fn endpoint_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let mut lo = self.problem.endpoint.lo.clone();
@@ -782,6 +813,10 @@ impl Model for SequencedModel<'_> {
         }
         lo.resize(self.nb + self.nlink, 0.0);
         hi.resize(self.nb + self.nlink, 0.0);
+        for &(_, min) in &self.thresholds {
+            lo.push(min);
+            hi.push(f64::INFINITY);
+        }
         (lo, hi)
     }
     fn endpoint_names(&self) -> Vec<String> {
@@ -792,6 +827,15 @@ impl Model for SequencedModel<'_> {
             for s in &self.problem.states[..nx] {
                 n.push(format!("link {} ({k}->{})", s.name, k + 1));
             }
+        }
+        let head = 2 + 2 * nx;
+        for &(i, _) in &self.thresholds {
+            let name = self
+                .problem
+                .functionals
+                .get(i - head)
+                .map_or("?", |f| f.name.as_str());
+            n.push(format!("threshold of {name}"));
         }
         n
     }
@@ -810,6 +854,10 @@ impl Model for SequencedModel<'_> {
                 out[row] = e[b + 1 + s] - e[a + 2 + nx + s];
                 row += 1;
             }
+        }
+        for &(i, _) in &self.thresholds {
+            out[row] = pe[i];
+            row += 1;
         }
         Ok(())
     }

@@ -6,7 +6,9 @@ use super::*;
 /// An orienteering tour: a subset of the cities and an order, maximising
 /// the total `scores` of the visited cities with [`Tour::length`] at most
 /// `budget`; `required` cities are always visited (a tour longer than the
-/// budget is returned when the required ones alone do not fit).
+/// budget is returned when the required ones alone do not fit). A visit
+/// to city `c` also uses `service[c]` of the budget (a dwell at the speed
+/// bound; missing entries are 0).
 ///
 /// * Starts: greedy insertion by `score^α` per added length for a few `α`,
 ///   and greedy fills with each of the best cities by score per detour
@@ -29,6 +31,7 @@ pub fn orienteering(
     inst: &Instance,
     scores: &[f64],
     required: &[bool],
+    service: &[f64],
     budget: f64,
     opts: &SearchOptions,
 ) -> Tour {
@@ -48,6 +51,16 @@ pub fn orienteering(
             .collect(),
         req: (0..n)
             .map(|c| required.get(c).copied().unwrap_or(false))
+            .collect(),
+        service: (0..n)
+            .map(|c| {
+                service
+                    .get(c)
+                    .copied()
+                    .filter(|s| s.is_finite())
+                    .unwrap_or(0.0)
+                    .max(0.0)
+            })
             .collect(),
         budget,
     };
@@ -83,7 +96,8 @@ pub fn orienteering(
         .filter(|&c| !op.req[c] && op.score[c] > 0.0)
         .filter_map(|c| {
             let (add, _, _) = base.best_insertion(c);
-            (base.length() + add <= budget).then(|| (op.score[c] / add.max(1e-9), c))
+            let add = add + op.service[c];
+            (op.used(&base) + add <= budget).then(|| (op.score[c] / add.max(1e-9), c))
         })
         .collect();
     firsts.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
@@ -174,7 +188,7 @@ fn op_ils<'a>(
             break;
         }
         let optional = cur.seq.iter().filter(|&&c| !op.req[c]).count();
-        if optional == 0 && it > 0 && cur.length() <= op.budget {
+        if optional == 0 && it > 0 && op.used(&cur) <= op.budget {
             // Nothing to drop: only the fill could change the tour, and it
             // has run.
             let unvisited = (0..n).any(|c| op.score[c] > 0.0 && !cur.seq.contains(&c));
@@ -198,7 +212,7 @@ fn op_ils<'a>(
         );
         op_improve(&mut cand, op, deadline);
         stale += 1;
-        if cand.length() <= op.budget {
+        if op.used(&cand) <= op.budget {
             let (sc, su) = (op.total(&cand), op.total(&cur));
             if op.better(&cand, &cur) || (sc >= su * 0.97 && rng.below(6) == 0) {
                 cur = cand;
@@ -221,12 +235,19 @@ fn op_ils<'a>(
 struct Op {
     score: Vec<f64>,
     req: Vec<bool>,
+    /// Budget used by a visit besides its legs (its dwell).
+    service: Vec<f64>,
     budget: f64,
 }
 
 impl Op {
     fn total(&self, s: &State) -> f64 {
         s.seq.iter().map(|&c| self.score[c]).sum()
+    }
+
+    /// Budget used by `s`: its length and its visits' service.
+    fn used(&self, s: &State) -> f64 {
+        s.length() + s.seq.iter().map(|&c| self.service[c]).sum::<f64>()
     }
 
     /// `a` before `b` by (score, -length).
@@ -273,13 +294,14 @@ fn op_fill_with(
         if Instant::now() > deadline {
             return;
         }
-        let len = s.length();
+        let len = op.used(s);
         let mut best: Option<(f64, usize, isize, P)> = None;
         for c in op.unvisited(s) {
             if skip.contains(&c) {
                 continue;
             }
             let (add, g, q) = s.best_insertion(c);
+            let add = add + op.service[c];
             if len + add > op.budget {
                 continue;
             }
@@ -305,7 +327,7 @@ fn op_fill_with(
         s.insert(c, g, q);
         // The cheapest-gap insertion with its neighbours re-optimised can
         // still leave the tour over the budget by rounding; undo then.
-        if s.length() > op.budget {
+        if op.used(s) > op.budget {
             if let Some(p) = s.seq.iter().position(|&x| x == c) {
                 s.remove(p);
             }
@@ -325,6 +347,7 @@ fn op_fill(s: &mut State, op: &Op, alpha: f64, noise: Option<&mut Rng>, deadline
 fn op_exchange(s: &mut State, op: &Op, deadline: Instant) -> bool {
     let unvisited = op.unvisited(s);
     let len0 = s.length();
+    let served = op.used(s) - len0;
     let shorter = 1e-7 * (1.0 + len0);
     // (score gain, new length, removed position, city, gap, waypoint)
     let mut best: Option<(f64, f64, usize, usize, isize, P)> = None;
@@ -356,8 +379,9 @@ fn op_exchange(s: &mut State, op: &Op, deadline: Instant) -> bool {
                 + s.inst.excess(na, u + 1)
                 + s.inst.excess(u + 1, nb)
                 - merged;
+            let served = served + op.service[u] - op.service[c];
             let est = after + ins[k].min(into_gap) - tol;
-            if est > op.budget || (gain <= 1e-9 && est >= len0 - shorter) {
+            if est + served > op.budget || (gain <= 1e-9 && est >= len0 - shorter) {
                 continue;
             }
             let r = r.get_or_insert_with(|| {
@@ -367,7 +391,7 @@ fn op_exchange(s: &mut State, op: &Op, deadline: Instant) -> bool {
             });
             let (add, g, q) = r.best_insertion(u);
             let new = r.length() + add;
-            if new > op.budget {
+            if new + served > op.budget {
                 continue;
             }
             let improves = gain > 1e-9 || new < len0 - shorter;
@@ -388,7 +412,7 @@ fn op_exchange(s: &mut State, op: &Op, deadline: Instant) -> bool {
     let keep = s.clone();
     s.remove(p);
     s.insert(u, g, q);
-    if s.length() > op.budget || !op.better(s, &keep) {
+    if op.used(s) > op.budget || !op.better(s, &keep) {
         *s = keep;
         return false;
     }
@@ -406,7 +430,12 @@ fn op_eject(s: &mut State, op: &Op, deadline: Instant) -> bool {
     let mut cand: Vec<(f64, usize)> = op
         .unvisited(s)
         .into_iter()
-        .map(|u| (op.score[u] / s.best_insertion(u).0.max(1e-12), u))
+        .map(|u| {
+            (
+                op.score[u] / (s.best_insertion(u).0 + op.service[u]).max(1e-12),
+                u,
+            )
+        })
         .collect();
     cand.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     cand.truncate(EJECT_TRIES);
@@ -419,10 +448,13 @@ fn op_eject(s: &mut State, op: &Op, deadline: Instant) -> bool {
         t.insert(u, g, q);
         let mut lost = 0.0;
         let mut ok = true;
-        while t.length() > op.budget {
+        while op.used(&t) > op.budget {
             let pick = (0..t.seq.len())
                 .filter(|&p| t.seq[p] != u && !op.req[t.seq[p]])
-                .map(|p| (op.score[t.seq[p]] / removal_saving(&t, p).max(1e-12), p))
+                .map(|p| {
+                    let saved = removal_saving(&t, p) + op.service[t.seq[p]];
+                    (op.score[t.seq[p]] / saved.max(1e-12), p)
+                })
                 .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             let Some((_, p)) = pick else {
                 ok = false;
@@ -445,7 +477,7 @@ fn op_eject(s: &mut State, op: &Op, deadline: Instant) -> bool {
             continue;
         }
         op_fill(&mut t, op, 1.0, None, deadline);
-        if t.length() > op.budget || op.total(&t) < s_score - 1e-9 {
+        if op.used(&t) > op.budget || op.total(&t) < s_score - 1e-9 {
             continue;
         }
         let ahead = match &best {
