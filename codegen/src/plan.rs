@@ -1035,8 +1035,9 @@ impl Builder<'_, '_> {
                             let s = self.param_only(score, &mut params)?;
                             match threshold {
                                 // `score · [R >= threshold]`, exactly (the
-                                // step's derivative is zero: FIXME(runtime),
-                                // strategies cannot smooth it, see `step`).
+                                // step's derivative is zero; the runtime
+                                // reads the threshold and the reward off
+                                // the endpoint, `Hints::thresholds`).
                                 Some(th) => {
                                     let th = self.param_only(th, &mut params)?;
                                     let d = self.g.sub(x, th);
@@ -1216,10 +1217,11 @@ impl Builder<'_, '_> {
 /// `[d >= 0]` ∈ {0, 1} from `sign` (whose derivative is zero):
 /// `(sign(sign(d) + 1/2) + 1) / 2`.
 ///
-/// The runtime has no functional kind for a thresholded return, so the
-/// threshold of `S(score, R, threshold)` is this exact step in the endpoint:
-/// right for evaluation and exact verification, but a local solver sees no
-/// gradient through it.
+/// The threshold of `S(score, R, threshold)` is this exact step in the
+/// endpoint: right for evaluation and exact verification; a local solver
+/// sees no gradient through it, so the runtime's strategies find the step
+/// by probing the endpoint (`Hints::thresholds`), choose the members worth
+/// their threshold and hold `R >= threshold` for them as a row.
 fn step(g: &mut Graph, d: ExprId) -> Result<ExprId, Error> {
     let s = g
         .apply(Op::Sign, &[d])
