@@ -375,6 +375,27 @@ fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
 }
 
 #[test]
+fn a_speed_bound_of_zero_fails_fast_and_says_so() {
+    // `norm2(ux, uy) <= 0`: the probed speed bound was 1e-6 (the squared
+    // form's slack), the guess took 4.7e6 s and 4009 intervals, and the
+    // solve ran 200 s to an iteration limit; with a literal 0 the path
+    // Jacobian divided by zero (exit 4).
+    let out = tmp("standstill");
+    let (code, err, secs) = solve_timed(
+        &root().join("tests/models/solve/standstill.tgx"),
+        Path::new(""),
+        &out,
+    );
+    let _ = std::fs::remove_dir_all(&out);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("allow no motion along some direction (a speed bound of 0?)"),
+        "{err}"
+    );
+    assert!(secs < 60.0, "{secs} s");
+}
+
+#[test]
 fn neighbourhood_scores_pick_the_best_subset_and_meet_their_thresholds() {
     // Scores earned only when a city's return reaches its threshold
     // (`S[C](sigma, R[C](1), 2)`): the best subset within tf <= 15 is

@@ -1246,9 +1246,12 @@ fn input_slot(inputs: &mut Vec<EndIn>, i: EndIn) -> u32 {
     }
 }
 
-/// `sqrt(A) - c` with `c` free of variables → `A - c·|c|`; anything else
-/// unchanged.
+/// `sqrt(A) - c` with `c` free of variables → `A - c·|c|`, and `sqrt(A)`
+/// (a bound of 0, folded away) → `A`; anything else unchanged.
 fn square_root_bound(g: &mut Graph, e: ExprId) -> ExprId {
+    if let Node::Unary(Op::Sqrt, inner) = *g.node(e) {
+        return inner;
+    }
     if let Node::Binary(Op::Sub, a, c) = *g.node(e) {
         if let Node::Unary(Op::Sqrt, inner) = *g.node(a) {
             if g.var_deps(c).is_empty() {

@@ -543,7 +543,11 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
     };
     let (verdict, mut message) = judge_verdict(report.solution(), report.verification());
     if let (Some(m), Some(h)) = (message.as_mut(), &hints) {
-        if let Some(why) = window_miss_note(problem, h, &report.order) {
+        let notes = [
+            window_miss_note(problem, h, &report.order),
+            standstill_note(problem, h),
+        ];
+        for why in notes.into_iter().flatten() {
             m.push_str("; ");
             m.push_str(&why);
         }
@@ -566,6 +570,33 @@ fn window_miss_note(
         "the order cannot meet the window of {}: its dwell ends at least {miss:.3} s after the window closes, even flying straight at the speed limit {:.3} (the order search found no order that meets every window; the data may have none)",
         problem.sets[f].member_name(m),
         s.speed()
+    ))
+}
+
+/// Why a vehicle may not get anywhere: its speed (the position's rates)
+/// admits no motion along the axes and diagonals
+/// ([`crate::strategy::guess::cannot_move`]).
+fn standstill_note(problem: &Problem, hints: &crate::tgraph::Hints) -> Option<String> {
+    let nx = problem.nx();
+    let cols: Vec<usize> = match (hints.velocity, hints.position_rate) {
+        (Some(v), _) => v.to_vec(),
+        (None, Some(w)) => w.iter().map(|&c| nx + c).collect(),
+        _ => return None,
+    };
+    let probe = crate::strategy::guess::probe_point(problem);
+    if !crate::strategy::guess::cannot_move(problem, &cols, &probe) {
+        return None;
+    }
+    let names: Vec<&str> = cols
+        .iter()
+        .map(|&c| match c < nx {
+            true => problem.states[c].name.as_str(),
+            false => problem.controls[c - nx].name.as_str(),
+        })
+        .collect();
+    Some(format!(
+        "the bounds and path constraints on ({}) allow no motion along some direction (a speed bound of 0?): the vehicle may not be able to leave its start",
+        names.join(", ")
     ))
 }
 

@@ -46,7 +46,7 @@ pub(super) fn unit(row: &[f64]) -> Option<usize> {
     (nz.len() == 1 && (row[nz[0]] - 1.0).abs() < 1e-12).then(|| nz[0])
 }
 
-pub(super) fn probe_point(problem: &Problem) -> Vec<f64> {
+pub(crate) fn probe_point(problem: &Problem) -> Vec<f64> {
     let mut v = vec![0.0; problem.nv()];
     let vars = problem
         .states
@@ -475,7 +475,18 @@ pub(super) fn max_norm(
         }
         best = best.min(lo);
     }
-    Ok(best.is_finite().then_some(best))
+    // No motion along some probed direction (a speed bound of 0: up to the
+    // probes' 1e-12 slack on a squared norm, 1e-6; or motion only off the
+    // probes): no bound to size a guess with.
+    Ok((best.is_finite() && best > ZERO_SPEED).then_some(best))
+}
+
+/// Speeds up to this are taken for a bound of 0 ([`max_norm`]).
+const ZERO_SPEED: f64 = 1e-5;
+
+/// Whether the probes of [`max_norm`] find no motion along some direction.
+pub(crate) fn cannot_move(problem: &Problem, cols: &[usize], v0: &[f64]) -> bool {
+    max_norm(problem, cols, v0).is_ok_and(|s| s.is_none())
 }
 
 /// A seeded start: the visiting order (city members, in order) and the guess
