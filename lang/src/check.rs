@@ -100,7 +100,31 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
             let Some(params) = params else {
                 continue;
             };
-            let fast = tape.eval(&mut ws, &vars, &params, &mut vals).is_ok();
+            let fast = match tape.eval(&mut ws, &vars, &params, &mut vals) {
+                Ok(_) => true,
+                // An overflow or a domain error in the shape's numbers is
+                // the data's (a literal one is E0126 at check).
+                Err(
+                    e @ (tgx_sym::EvalError::NonFinite { .. } | tgx_sym::EvalError::Domain { .. }),
+                ) => {
+                    out.push(
+                        Diagnostic::error(
+                            "E0116",
+                            format!(
+                                "invalid shape for {}: its parameters cannot be computed ({})",
+                                member_name(m, sid, v),
+                                strip_node(&e.to_string())
+                            ),
+                            span,
+                            "with this data",
+                        )
+                        .with_note(format!("evaluated at t = {}", fmt_num(t0)))
+                        .with_help("check the data values this set uses: they overflow or leave a function's domain"),
+                    );
+                    continue;
+                }
+                Err(_) => false,
+            };
             let ev = |e: &ExprId| -> Option<f64> {
                 match (fast, pos.get(e)) {
                     (true, Some(&k)) => Some(vals[k]),
@@ -498,6 +522,15 @@ fn containment(
 }
 
 /// Numeric shape from IR shape (`None` when the kind is not analysable).
+/// An evaluation error's text without its graph node (meaningless to a
+/// user).
+fn strip_node(msg: &str) -> String {
+    match msg.rfind(" (node ") {
+        Some(k) if msg.ends_with(')') => msg[..k].to_string(),
+        _ => msg.to_string(),
+    }
+}
+
 fn to_shape(s: &SetShape, ev: &dyn Fn(&ExprId) -> Option<f64>) -> Option<Result<Shape, String>> {
     let vec = |xs: &[ExprId]| -> Option<Vec<f64>> { xs.iter().map(ev).collect() };
     let sh = match s {

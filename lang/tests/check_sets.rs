@@ -261,3 +261,26 @@ fn clockwise_member_of_a_sized_vertex_table_is_an_error() {
     let out = check_bytes("m.tgx", src.as_bytes(), Some(("d.json", dart)));
     assert_eq!(codes(&out), ["E0121"], "{}", out.render());
 }
+
+#[test]
+fn a_shape_whose_data_overflows_is_an_error_at_the_set() {
+    // Literal overflows are E0126; one through data values reached the
+    // problem build as a 301-digit "cannot build the problem" line.
+    let src = model(
+        "data r = 1e300\ndata s = 1e300\n",
+        "city C = disk([3, 0], r * s)",
+    );
+    let out = check(&src);
+    assert_eq!(codes(&out), ["E0116"], "{}", out.render());
+    let d = &out.diags[0];
+    assert_eq!(
+        d.message,
+        "invalid shape for C: its parameters cannot be computed (non-finite value inf from `mul` applied to (1e300, 1e300))"
+    );
+    let at = src.find("city C").expect("decl") + 5;
+    assert_eq!((d.span().start, d.span().end), (at, at + 1));
+    assert_eq!(
+        d.help.as_deref(),
+        Some("check the data values this set uses: they overflow or leave a function's domain")
+    );
+}

@@ -89,9 +89,18 @@ fn fmt_non_finite(op: Option<Op>, args: &[f64], value: f64, node: ExprId) -> Str
 
 fn fmt_args(args: &[f64]) -> String {
     match args {
-        [a] => format!("{a}"),
-        [a, b] => format!("({a}, {b})"),
+        [a] => num(*a),
+        [a, b] => format!("({}, {})", num(*a), num(*b)),
         _ => "()".to_string(),
+    }
+}
+
+/// A number as a person reads it: `1e300`, not 301 digits.
+fn num(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
     }
 }
 
