@@ -315,7 +315,7 @@ pub fn improve_order(
                 }
             }
             log.tried += 1;
-            let Ok(r) = solve_sequenced(problem, &o) else {
+            let Ok(mut r) = solve_sequenced(problem, &o) else {
                 continue;
             };
             log.iterations += r.outcome.stages.iter().map(|s| s.iterations).sum::<usize>();
@@ -324,6 +324,27 @@ pub fn improve_order(
             }
             log.verified += 1;
             let (new, old) = (r.outcome.report.objective, best.outcome.report.objective);
+            // A better route cut short by the budget's iteration cap is
+            // finished under the solve's own limits, and kept only if that
+            // converges and verifies (a 20-city l∞ instance ended on a
+            // verified, better, unconverged move: exit 5 by default).
+            let capped = o.solve.max_iter < opts.solve.max_iter && !converged(&r);
+            if capped && new < old - IMPROVEMENT * old.abs().max(1.0) {
+                let mut full = o.clone();
+                full.solve.max_iter = opts.solve.max_iter;
+                full.solve.algorithm = opts.solve.algorithm;
+                let left = budget.saturating_sub(start.elapsed()).max(Duration::from_secs(1));
+                full.time_limit = Some(opts.time_limit.map_or(left, |l| l.min(left)));
+                let Ok(f) = solve_sequenced(problem, &full) else {
+                    continue;
+                };
+                log.iterations += f.outcome.stages.iter().map(|s| s.iterations).sum::<usize>();
+                if !f.outcome.report.verified || !converged(&f) {
+                    continue;
+                }
+                r = f;
+            }
+            let new = r.outcome.report.objective;
             // Better by more than rounding (1e-9 accepted re-solves of the
             // same route 1e-8 apart, each resetting the stale count).
             if new < old - IMPROVEMENT * old.abs().max(1.0) {
@@ -354,6 +375,14 @@ pub fn improve_order(
     }
     log.secs = start.elapsed().as_secs_f64();
     Ok((best, log))
+}
+
+/// Whether the answer's NLP converged.
+fn converged(r: &Sequenced) -> bool {
+    matches!(
+        r.outcome.solution.status,
+        crate::Status::Optimal | crate::Status::Acceptable
+    )
 }
 
 #[cfg(test)]
