@@ -375,6 +375,24 @@ fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
 }
 
 #[test]
+fn set_algebra_whose_first_cell_is_empty_solves_in_1d_and_3d() {
+    // The guess skipped empty cells and numbered the rest; the dwell rows
+    // counted all of them, so the visit was held in an empty cell.
+    for (model, opt) in [
+        ("minus_empty_first_cell_1d.tgx", 12.5),
+        ("minus_empty_first_cell_3d.tgx", 19.2),
+    ] {
+        let v = solve_model_verified(model);
+        let j = v["objective"].as_f64().expect("objective");
+        assert!(j >= opt - 1e-6, "{model}: {j} below the optimum {opt}");
+        assert!(
+            j < opt * (1.0 + 1e-4),
+            "{model}: {j} more than 1e-4 above {opt}"
+        );
+    }
+}
+
+#[test]
 fn a_speed_bound_of_zero_fails_fast_and_says_so() {
     // `norm2(ux, uy) <= 0`: the probed speed bound was 1e-6 (the squared
     // form's slack), the guess took 4.7e6 s and 4009 intervals, and the

@@ -149,9 +149,11 @@ pub fn parse_data(path: &str, text: &str) -> Result<DataFile, DataError> {
         let loc = locate_key(text, key);
         let mut shape = Vec::new();
         let mut values = Vec::new();
-        flatten(v, key, 0, &mut shape, &mut values).map_err(|message| DataError {
+        let mut at = Vec::new();
+        flatten(v, key, 0, &mut shape, &mut values, &mut at).map_err(|message| DataError {
             path: path.to_string(),
-            loc,
+            // At the offending entry where the text can be walked to it.
+            loc: locate_entry(text, loc.byte, &at).map_or(loc, |b| loc_of(text, b)),
             message: format!("data item `{key}`: {message}"),
         })?;
         items.insert(
@@ -169,13 +171,15 @@ pub fn parse_data(path: &str, text: &str) -> Result<DataFile, DataError> {
 }
 
 /// Depth-first flattening of a rectangular array. `shape` is fixed by the
-/// first element seen at each depth; later elements must agree.
+/// first element seen at each depth; later elements must agree. On an
+/// error `index` holds the 0-based position of the offending entry.
 fn flatten(
     v: &serde_json::Value,
     at: &str,
     depth: usize,
     shape: &mut Vec<usize>,
     out: &mut Vec<f64>,
+    index: &mut Vec<usize>,
 ) -> Result<(), String> {
     const MAX_DEPTH: usize = 32;
     if depth > MAX_DEPTH {
@@ -212,7 +216,9 @@ fn flatten(
             }
             for (k, e) in a.iter().enumerate() {
                 // Messages use 1-based indices like the language does.
-                flatten(e, &format!("{at}[{}]", k + 1), depth + 1, shape, out)?;
+                index.push(k);
+                flatten(e, &format!("{at}[{}]", k + 1), depth + 1, shape, out, index)?;
+                index.pop();
             }
             // An empty array below the top fixes no deeper extents; a sibling
             // that is non-empty then disagrees through the extent check above.
@@ -223,6 +229,80 @@ fn flatten(
         serde_json::Value::String(_) => Err(format!("`{at}` is a string; expected a number")),
         serde_json::Value::Object(_) => Err(format!("`{at}` is an object; expected a number")),
     }
+}
+
+/// The byte where the entry at the 0-based `index` path of the value of
+/// the key quoted at byte `key` starts, walking the (valid) JSON text.
+fn locate_entry(text: &str, key: usize, index: &[usize]) -> Option<usize> {
+    let b = text.as_bytes();
+    let ws = |mut p: usize| {
+        while p < b.len() && b[p].is_ascii_whitespace() {
+            p += 1;
+        }
+        p
+    };
+    // Past a string starting at `p` (its opening quote).
+    let string_end = |mut p: usize| {
+        p += 1;
+        while p < b.len() && b[p] != b'"' {
+            p += if b[p] == b'\\' { 2 } else { 1 };
+        }
+        p + 1
+    };
+    let skip_value = |mut p: usize| -> usize {
+        match b.get(p) {
+            Some(b'"') => string_end(p),
+            Some(b'[' | b'{') => {
+                let mut depth = 0usize;
+                while p < b.len() {
+                    match b[p] {
+                        b'"' => {
+                            p = string_end(p);
+                            continue;
+                        }
+                        b'[' | b'{' => depth += 1,
+                        b']' | b'}' => {
+                            depth -= 1;
+                            if depth == 0 {
+                                return p + 1;
+                            }
+                        }
+                        _ => {}
+                    }
+                    p += 1;
+                }
+                p
+            }
+            _ => {
+                while p < b.len()
+                    && !matches!(b[p], b',' | b']' | b'}')
+                    && !b[p].is_ascii_whitespace()
+                {
+                    p += 1;
+                }
+                p
+            }
+        }
+    };
+    let mut p = ws(string_end(key));
+    if b.get(p) != Some(&b':') {
+        return None;
+    }
+    p = ws(p + 1);
+    for &i in index {
+        if b.get(p) != Some(&b'[') {
+            return None;
+        }
+        p = ws(p + 1);
+        for _ in 0..i {
+            p = ws(skip_value(p));
+            if b.get(p) != Some(&b',') {
+                return None;
+            }
+            p = ws(p + 1);
+        }
+    }
+    (p < b.len()).then_some(p)
 }
 
 /// Best-effort location of `"key"` followed by `:` in the JSON text.
@@ -472,13 +552,22 @@ mod tests {
     #[test]
     fn ragged_arrays_are_rejected_with_the_row() {
         let e = parse_data("d.json", "{\n \"c\": [[1, 2], [3]]\n}").unwrap_err();
-        assert_eq!((e.loc.line, e.loc.column), (2, 2));
+        // At the offending row, not the key.
+        assert_eq!((e.loc.line, e.loc.column), (2, 16));
         assert_eq!(
             e.message,
             "data item `c`: `c[2]` has 1 entries, but earlier rows have 2 (arrays must be rectangular)"
         );
         let e = parse_data("d.json", "{\"c\": [1, [3]]}").unwrap_err();
         assert!(e.message.contains("`c[2]` is an array"), "{}", e.message);
+        assert_eq!(e.loc.column, 11);
+        // Through strings and nested rows.
+        let e = parse_data(
+            "d.json",
+            "{\"s\": \"a,]\", \"c\": [[[1], [2]], [[3], [4, 5]]]}",
+        )
+        .unwrap_err();
+        assert_eq!(e.loc.byte, 37, "{}", e.message);
         let e = parse_data("d.json", "{\"c\": [[1], 3]}").unwrap_err();
         assert!(e.message.contains("`c[2]` is a number"), "{}", e.message);
         let e = parse_data("d.json", "{\"c\": [true]}").unwrap_err();

@@ -130,9 +130,19 @@ pub fn check_bytes(model_name: &str, bytes: &[u8], data: Option<(&str, &str)>) -
             Ok(f) => data_file = Some(f),
             Err(e) => {
                 let end = (e.loc.byte + 1).min(text.len()).max(e.loc.byte);
+                let help = if e.message.contains("rectangular") {
+                    "every row at one depth needs the same number of entries: a table of N points is [[x1, y1], [x2, y2], …]"
+                } else {
+                    "a data file is a JSON object: {\"N\": 3, \"center\": [[0, 0], [1, 2], [3, 1]]}"
+                };
                 out.data_diags.push(
-                    Diagnostic::error("E0117", format!("cannot load the data file: {}", e.message), Span::new(e.loc.byte, end), "here")
-                        .with_help("a data file is a JSON object: {\"N\": 3, \"center\": [[0, 0], [1, 2], [3, 1]]}"),
+                    Diagnostic::error(
+                        "E0117",
+                        format!("cannot load the data file: {}", e.message),
+                        Span::new(e.loc.byte, end),
+                        "here",
+                    )
+                    .with_help(help),
                 );
                 return out;
             }

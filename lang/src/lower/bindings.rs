@@ -227,6 +227,38 @@ impl<'a> Lowerer<'a> {
             .map(|(_, b)| b.clone())
     }
 
+    /// An unknown name where a functional wants a city: the hint names
+    /// the declared cities, or how to declare one.
+    pub(super) fn unknown_set(&mut self, name: &str, span: Span) {
+        let mut sets: Vec<String> = self
+            .syms
+            .iter()
+            .filter(|(_, (s, _))| matches!(s, Sym::Set(i) if self.sets[*i].role != Role::Forbid))
+            .map(|(k, _)| k.clone())
+            .collect();
+        sets.sort();
+        let mut d = err(
+            "E0101",
+            format!("unknown city `{name}`"),
+            span,
+            "not declared",
+        );
+        d = match did_you_mean(name, sets.iter().map(|s| s.as_str())) {
+            Some(s) => d.with_help(format!("did you mean `{s}`?")),
+            None if sets.is_empty() => {
+                d.with_help(format!("declare it, e.g. `city {name} = disk((0, 0), 1)`"))
+            }
+            None => d.with_help(format!(
+                "the cities are {}; or declare it, e.g. `city {name} = disk((0, 0), 1)`",
+                sets.iter()
+                    .map(|s| format!("`{s}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        };
+        self.emit(d);
+    }
+
     pub(super) fn unknown_name(&mut self, name: &str, span: Span) {
         let mut cands: Vec<String> = self.syms.keys().cloned().collect();
         cands.extend(self.scopes.iter().map(|(s, _)| s.clone()));

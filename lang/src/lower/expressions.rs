@@ -901,7 +901,7 @@ impl<'a> Lowerer<'a> {
                 return None;
             }
             None => {
-                self.unknown_name(sname, target.span);
+                self.unknown_set(sname, target.span);
                 return None;
             }
         };

@@ -197,12 +197,15 @@ impl Lowerer<'_> {
                 }
                 None => {
                     if SHAPES.contains(&name.name.as_str()) {
-                        self.emit(err(
-                            "E0105",
-                            format!("`{}` needs arguments", name.name),
-                            se.span,
-                            "no arguments",
-                        ));
+                        self.emit(
+                            err(
+                                "E0105",
+                                format!("`{}` needs arguments", name.name),
+                                se.span,
+                                "no arguments",
+                            )
+                            .with_help(shape_signature(&name.name)),
+                        );
                     } else {
                         self.unknown_name(&name.name, name.span);
                     }
@@ -251,16 +254,19 @@ impl Lowerer<'_> {
                         .map(|a| a.to_string())
                         .collect::<Vec<_>>()
                         .join(" or ");
-                    self.emit(err(
-                        "E0105",
-                        format!("`{n}` takes {want} arguments, got {}", args.len()),
-                        se.span,
-                        format!(
-                            "{} argument{}",
-                            args.len(),
-                            if args.len() == 1 { "" } else { "s" }
-                        ),
-                    ));
+                    self.emit(
+                        err(
+                            "E0105",
+                            format!("`{n}` takes {want} arguments, got {}", args.len()),
+                            se.span,
+                            format!(
+                                "{} argument{}",
+                                args.len(),
+                                if args.len() == 1 { "" } else { "s" }
+                            ),
+                        )
+                        .with_help(shape_signature(n)),
+                    );
                     return None;
                 }
                 if n == "polygon" {
@@ -272,12 +278,24 @@ impl Lowerer<'_> {
                 let vec_of = |this: &mut Self, k: usize, what: &str| -> Option<Vec<ExprId>> {
                     let c = vals[k].comps();
                     if c.len() != dim {
-                        this.emit(err(
-                            "E0104",
-                            format!("the {what} of `{n}` has {} component{}, the set's coordinates have {dim}", c.len(), if c.len() == 1 { "" } else { "s" }),
-                            args[k].span,
-                            format!("expected {dim}"),
-                        ));
+                        this.emit(
+                            err(
+                                "E0104",
+                                format!("the {what} of `{n}` has {} component{}, the set's coordinates have {dim}", c.len(), if c.len() == 1 { "" } else { "s" }),
+                                args[k].span,
+                                format!("expected {dim}"),
+                            )
+                            .with_help(if c.len() > dim {
+                                format!(
+                                    "give it {dim} component{}, or make the label space {}-dimensional (`label l[{}] = …`) or place the set with `on (…)`",
+                                    if dim == 1 { "" } else { "s" },
+                                    c.len(),
+                                    c.len()
+                                )
+                            } else {
+                                format!("give it {dim} components, one per coordinate of the set")
+                            }),
+                        );
                         return None;
                     }
                     Some(c)
@@ -832,5 +850,18 @@ fn bounded(s: &SetShape) -> bool {
         SetShape::Intersect(a, b) => bounded(a) || bounded(b),
         SetShape::Minus(a, _) => bounded(a),
         _ => true,
+    }
+}
+
+/// How a shape is written, for the help of an arity error.
+fn shape_signature(n: &str) -> String {
+    match n {
+        "disk" => "write `disk(center, radius)`, e.g. `disk((3, 0), 1)`".into(),
+        "ball" => "write `ball(center, radius)`, e.g. `ball((0, 0, 5), 2)`".into(),
+        "ellipse" => "write `ellipse(center, axes)` or `ellipse(center, axes, angle)` (semi-axes; angle in radians)".into(),
+        "box" => "write `box(lo, hi)` with the lower and upper corners, e.g. `box((0, 0), (1, 2))`".into(),
+        "polygon" => "write `polygon(vertices)`, e.g. `polygon([[0, 0], [1, 0], [0, 1]])` (convex, counter-clockwise)".into(),
+        "halfspace" => "write `halfspace(a, b)` for the points p with a · p <= b".into(),
+        _ => format!("shapes are {}", SHAPES.join(", ")),
     }
 }

@@ -398,6 +398,38 @@ pub(super) fn max_norm(
     cols: &[usize],
     v0: &[f64],
 ) -> Result<Option<f64>, EvalError> {
+    let best = speeds_along(problem, cols, v0)?
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min);
+    // No motion along some probed direction (a speed bound of 0: up to the
+    // probes' 1e-12 slack on a squared norm, 1e-6; or motion only off the
+    // probes): no bound to size a guess with.
+    Ok((best.is_finite() && best > ZERO_SPEED).then_some(best))
+}
+
+/// Whether the speed set of `cols` (a pair) reaches about √2 times as far
+/// along the diagonals as along the axes: a box, as with `l∞` bounds
+/// `|v1|, |v2| <= vmax`, whose travel times go by the Chebyshev distance.
+pub(super) fn box_speeds(problem: &Problem, cols: &[usize], v0: &[f64]) -> bool {
+    match speeds_along(problem, cols, v0).as_deref() {
+        Ok([Some(a), Some(b), Some(c), Some(d)]) => {
+            let (axis, diag) = (a.min(*b), c.min(*d));
+            axis > ZERO_SPEED && diag > 1.3 * axis
+        }
+        _ => false,
+    }
+}
+
+/// The largest speed along each probe direction (the axes, then in the
+/// plane both diagonals, otherwise the main one) that every bound and
+/// path constraint on `cols` alone allows; `None` where the direction
+/// admits no motion test at 0 or no bound below 1e6.
+fn speeds_along(
+    problem: &Problem,
+    cols: &[usize],
+    v0: &[f64],
+) -> Result<Vec<Option<f64>>, EvalError> {
     let nx = problem.nx();
     let bounds: Vec<(f64, f64)> = cols
         .iter()
@@ -410,7 +442,7 @@ pub(super) fn max_norm(
             (s.lo, s.hi)
         })
         .collect();
-    let mut best = f64::INFINITY;
+    let mut speeds = Vec::new();
     // Probe directions: the axes and diagonals (in the plane both
     // diagonals, otherwise the main one).
     let n = cols.len();
@@ -455,6 +487,7 @@ pub(super) fn max_norm(
             Ok(true)
         };
         if !ok(0.0)? {
+            speeds.push(None);
             continue;
         }
         let mut hi = 1.0;
@@ -462,6 +495,7 @@ pub(super) fn max_norm(
             hi *= 2.0;
         }
         if hi >= 1e6 {
+            speeds.push(None);
             continue;
         }
         let mut lo = 0.0;
@@ -473,12 +507,9 @@ pub(super) fn max_norm(
                 hi = m;
             }
         }
-        best = best.min(lo);
+        speeds.push(Some(lo));
     }
-    // No motion along some probed direction (a speed bound of 0: up to the
-    // probes' 1e-12 slack on a squared norm, 1e-6; or motion only off the
-    // probes): no bound to size a guess with.
-    Ok((best.is_finite() && best > ZERO_SPEED).then_some(best))
+    Ok(speeds)
 }
 
 /// Speeds up to this are taken for a bound of 0 ([`max_norm`]).
@@ -848,7 +879,28 @@ pub fn order_lengths(
     };
     let base = tour::optimize_waypoints(&inst, &seq(base));
     let orders: Vec<Vec<usize>> = orders.iter().map(|o| seq(o)).collect();
-    Some(tour::neighbour_lengths(&inst, &base, &orders))
+    Some(tour::neighbour_lengths(
+        &inst,
+        &base,
+        &orders,
+        metric(problem, hints),
+    ))
+}
+
+/// The metric travel times go by: Chebyshev when the speed set is a box
+/// ([`box_speeds`]: `l∞` bounds on the velocity or the position's rates),
+/// else Euclidean.
+fn metric(problem: &Problem, hints: &Hints) -> tour::Metric {
+    let nx = problem.nx();
+    let cols: Option<Vec<usize>> = match (hints.velocity, hints.position_rate) {
+        (Some(v), _) => Some(v.to_vec()),
+        (None, Some(w)) => Some(w.iter().map(|&c| nx + c).collect()),
+        _ => None,
+    };
+    match cols {
+        Some(c) if box_speeds(problem, &c, &probe_point(problem)) => tour::Metric::Chebyshev,
+        _ => tour::Metric::Euclidean,
+    }
 }
 
 /// [`seed`] along a given order of `(family, member)` city members (members
@@ -1457,6 +1509,64 @@ mod tests {
             names: (0..5).map(|k| format!("row{k}")).collect(),
         };
         p
+    }
+
+    /// `-(3 [F1 >= 0.7] + 5 [F2 >= 1234.5]) + F3 - (tf - t0)`, rows as in
+    /// [`OpEnd`]: two clean steps, a slope and a step with a slope.
+    struct StepEnd;
+    impl AdFn for StepEnd {
+        fn nin(&self) -> usize {
+            9
+        }
+        fn nparam(&self) -> usize {
+            0
+        }
+        fn nout(&self) -> usize {
+            6
+        }
+        fn eval<S: Scalar>(&self, e: &[S], _: &[f64], o: &mut [S]) {
+            let step = |x: S, th: f64| S::cst(if x.value() >= th { 1.0 } else { 0.0 });
+            o[0] = -(step(e[6], 0.7) * 3.0 + step(e[7], 1234.5) * 5.0) + e[8];
+            o[1] = e[3] - e[0];
+            o[2] = e[1];
+            o[3] = e[2];
+            o[4] = e[4];
+            o[5] = e[5];
+        }
+    }
+
+    /// Box bounds on the position's rates are an `l∞` speed set: orders
+    /// are ranked by Chebyshev length; without bounds, Euclidean.
+    #[test]
+    fn a_box_of_speeds_ranks_orders_by_the_chebyshev_length() {
+        let p = one_city();
+        let h = infer_hints(&p).expect("hints");
+        assert_eq!(h.position_rate, Some([0, 1]));
+        assert!(box_speeds(&p, &[2, 3], &probe_point(&p)));
+        assert_eq!(metric(&p, &h), tour::Metric::Chebyshev);
+        let mut q = one_city();
+        for c in &mut q.controls {
+            c.lo = f64::NEG_INFINITY;
+            c.hi = f64::INFINITY;
+        }
+        assert_eq!(metric(&q, &h), tour::Metric::Euclidean);
+    }
+
+    /// The thresholds and rewards of clean steps are read off the endpoint
+    /// to the last bit; a functional with a slope has none.
+    #[test]
+    fn thresholds_are_read_off_the_objective() {
+        let mut p = op3();
+        p.endpoint.f = b(StepEnd, vec![]);
+        let h = infer_hints(&p).expect("hints");
+        assert_eq!(h.thresholds.len(), 3);
+        let (th, reward) = h.thresholds[0].expect("a step on F1");
+        assert_eq!((th, reward), (0.7, 3.0));
+        let (th, reward) = h.thresholds[1].expect("a step on F2");
+        assert_eq!((th, reward), (1234.5, 5.0));
+        assert_eq!(h.thresholds[2], None, "F3 has a slope");
+        // Scored members are optional under the budget.
+        assert_eq!(optional_members(&p, &h).len(), 2);
     }
 
     /// The rest-to-rest profile covers its segment, starts and ends at

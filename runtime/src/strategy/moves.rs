@@ -270,6 +270,7 @@ pub fn improve_order(
             let mut ranked: Vec<(f64, Vec<(usize, usize)>)> =
                 len.into_iter().zip(cand.drain(..)).collect();
             ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+
             (ranked.into_iter().map(|r| r.1).collect(), false)
         } else {
             log.exhausted = true;
@@ -299,14 +300,14 @@ pub fn improve_order(
             o.order = Some(order);
             o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
             o.solve.verbose = false;
-            // One re-solve may not spend more than the iterations left
-            // (op's re-solves ran 1 080 iterations, 8.5 s, on a budget of
-            // 200 before this cap).
+            // One re-solve may not spend more than the whole budget (op's
+            // re-solves ran 1 080 iterations, 8.5 s, on a budget of 200
+            // before this cap); it may overrun what is left of it: the
+            // best-ranked neighbour of an 11-city l∞ instance, 1.7 %
+            // shorter, got the 90 iterations left after the first
+            // re-solve and stopped unverified.
             if let Some(n) = limits.iterations {
-                o.solve.max_iter = o
-                    .solve
-                    .max_iter
-                    .min(n.saturating_sub(log.iterations).max(1));
+                o.solve.max_iter = o.solve.max_iter.min(n.max(1));
                 // Nor fall back on the SQP: a neighbour the interior point
                 // cannot solve is skipped (an order that breaks a window
                 // kept the SQP busy 8 s on a 20-city instance).
@@ -333,7 +334,9 @@ pub fn improve_order(
                 let mut full = o.clone();
                 full.solve.max_iter = opts.solve.max_iter;
                 full.solve.algorithm = opts.solve.algorithm;
-                let left = budget.saturating_sub(start.elapsed()).max(Duration::from_secs(1));
+                let left = budget
+                    .saturating_sub(start.elapsed())
+                    .max(Duration::from_secs(1));
                 full.time_limit = Some(opts.time_limit.map_or(left, |l| l.min(left)));
                 let Ok(f) = solve_sequenced(problem, &full) else {
                     continue;

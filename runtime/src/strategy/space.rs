@@ -365,6 +365,9 @@ fn toward(cell: &Cell, anchor: &[f64], q: &[f64], inset: f64) -> Vec<f64> {
 struct Site {
     member: (usize, usize),
     cells: Vec<Cell>,
+    /// Each cell's index in [`cells`] of the member's shape (empty cells,
+    /// which have no samples, are left out here).
+    index: Vec<usize>,
     anchors: Vec<Vec<f64>>,
     samples: Vec<Vec<Vec<f64>>>,
 }
@@ -431,16 +434,19 @@ pub fn seed(
                 }
             };
             let (mut cs, mut anchors, mut spread) = (Vec::new(), Vec::new(), Vec::new());
-            for c in cells(shape)? {
+            let mut index = Vec::new();
+            for (k, c) in cells(shape)?.into_iter().enumerate() {
                 if let Some(smp) = samples(&c) {
                     anchors.push(smp[0].clone());
                     spread.push(smp);
                     cs.push(c);
+                    index.push(k);
                 }
             }
             if !cs.is_empty() {
                 sites.push(Site {
                     member: (fi, mi),
+                    index,
                     cells: cs,
                     anchors,
                     samples: spread,
@@ -518,7 +524,9 @@ pub fn seed(
                 .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
                 .map(|(c, (_, w))| (c, w))
                 .unwrap_or((0, site.anchors[0].clone()));
-            cell[j] = c;
+            // The index among all of the member's cells (the dwell rows
+            // count the empty ones too).
+            cell[j] = site.index.get(c).copied().unwrap_or(c);
             way[j] = w;
         }
     }

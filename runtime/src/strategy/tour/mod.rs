@@ -826,7 +826,15 @@ pub fn tour_length(inst: &Instance, order: &[usize], waypoints: &[P]) -> f64 {
 /// neighbours of a 160-city order among 24 zones). An upper bound on each
 /// order's optimal length; equal to it where the re-placed visits were the
 /// only ones to move.
-pub fn neighbour_lengths(inst: &Instance, base: &Tour, orders: &[Vec<usize>]) -> Vec<f64> {
+///
+/// With [`Metric::Chebyshev`] the placed waypoints are joined by their
+/// Chebyshev distance instead (travel time at unit `l∞` speed bounds).
+pub fn neighbour_lengths(
+    inst: &Instance,
+    base: &Tour,
+    orders: &[Vec<usize>],
+    metric: Metric,
+) -> Vec<f64> {
     let mut at = vec![None; inst.len()];
     for (k, &c) in base.order.iter().enumerate() {
         at[c] = Some(k);
@@ -870,9 +878,22 @@ pub fn neighbour_lengths(inst: &Instance, base: &Tour, orders: &[Vec<usize>]) ->
                     s.solve_at(k);
                 }
             }
-            s.length()
+            match metric {
+                Metric::Euclidean => s.length(),
+                Metric::Chebyshev => s.chebyshev_length(),
+            }
         })
         .collect()
+}
+
+/// How [`neighbour_lengths`] joins waypoints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Metric {
+    /// Straight lines (and the obstacle detours' excess).
+    Euclidean,
+    /// `max(|dx|, |dy|)` (and the obstacle detours' excess): the travel
+    /// time of a vehicle with `l∞` speed bounds.
+    Chebyshev,
 }
 
 /// The order search on the close-enough length, from `init` (e.g. the

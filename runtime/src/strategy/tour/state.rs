@@ -51,6 +51,17 @@ impl<'a> State<'a> {
         (0..=self.n()).map(|k| self.leg(k)).sum()
     }
 
+    /// [`length`](State::length) with the legs' Chebyshev distances.
+    pub(super) fn chebyshev_length(&self) -> f64 {
+        (0..=self.n())
+            .map(|k| {
+                let (a, b) = (self.pt(k - 1), self.pt(k));
+                (a[0] - b[0]).abs().max((a[1] - b[1]).abs())
+                    + self.inst.excess(self.node(k - 1), self.node(k))
+            })
+            .sum()
+    }
+
     /// Re-solves the waypoint at `p`; returns how far it moved.
     pub(super) fn solve_at(&mut self, p: usize) -> f64 {
         let (a, b) = (self.pt(p as isize - 1), self.pt(p as isize + 1));

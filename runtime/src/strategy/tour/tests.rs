@@ -344,7 +344,7 @@ fn neighbour_lengths_bound_the_optimum_and_see_the_changed_visits() {
     let order: Vec<usize> = vec![0, 1, 2, 3, 5, 4, 6, 7, 8, 10, 9, 11];
     let base = optimize_waypoints(&inst, &order);
     let moves = crate::strategy::moves::neighbours(&order);
-    let got = neighbour_lengths(&inst, &base, &moves);
+    let got = neighbour_lengths(&inst, &base, &moves, Metric::Euclidean);
     assert_eq!(got.len(), moves.len());
     let mut strictly_better_than_frozen = 0;
     for (o, &l) in moves.iter().zip(&got) {
