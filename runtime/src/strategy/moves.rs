@@ -245,6 +245,8 @@ pub fn improve_order(
         return Ok((first, log));
     }
     let mut stale = 0usize;
+    // Whether a re-solve was already allowed past the budget (below).
+    let mut overrun = false;
     let hints = guess::infer_hints(problem)?;
     let optional = guess::optional_members(problem, &hints);
     let mut best = first;
@@ -254,30 +256,39 @@ pub fn improve_order(
     let mut queue: Vec<Vec<(usize, usize)>> = std::mem::take(&mut best.alternatives);
     queue.reverse();
     'outer: loop {
-        let (ranked, from_queue): (Vec<Vec<(usize, usize)>>, bool) = if let Some(o) = queue.pop() {
-            (vec![o], true)
+        // Each order with whether its ranking length beats the incumbent's
+        // (such a re-solve may overrun the budget, below).
+        type Ranked = Vec<(Vec<(usize, usize)>, bool)>;
+        let (ranked, from_queue): (Ranked, bool) = if let Some(o) = queue.pop() {
+            (vec![(o, true)], true)
         } else if limits.neighbours {
             let mut cand: Vec<Vec<(usize, usize)>> = neighbours(&best.order)
                 .into_iter()
                 .chain(subset_neighbours(&best.order, &optional))
                 .filter(|o| !tried.contains(o) && !o.is_empty())
                 .collect();
-            let Some(len) = guess::order_lengths(problem, &hints, &best.order, &cand) else {
+            cand.push(best.order.clone());
+            let Some(mut len) = guess::order_lengths(problem, &hints, &best.order, &cand) else {
                 log.exhausted = true;
                 log.stop = MoveStop::Exhausted;
                 break;
             };
+            cand.pop();
+            let own = len.pop().unwrap_or(f64::INFINITY);
             let mut ranked: Vec<(f64, Vec<(usize, usize)>)> =
                 len.into_iter().zip(cand.drain(..)).collect();
             ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-
-            (ranked.into_iter().map(|r| r.1).collect(), false)
+            let shorter = |l: f64| l < own - 1e-9 * own.abs().max(1.0);
+            (
+                ranked.into_iter().map(|r| (r.1, shorter(r.0))).collect(),
+                false,
+            )
         } else {
             log.exhausted = true;
             log.stop = MoveStop::Exhausted;
             break;
         };
-        for order in ranked {
+        for (order, promising) in ranked {
             if tried.contains(&order) {
                 continue;
             }
@@ -300,14 +311,24 @@ pub fn improve_order(
             o.order = Some(order);
             o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
             o.solve.verbose = false;
-            // One re-solve may not spend more than the whole budget (op's
+            // One re-solve may not spend more than the iterations left (op's
             // re-solves ran 1 080 iterations, 8.5 s, on a budget of 200
-            // before this cap); it may overrun what is left of it: the
-            // best-ranked neighbour of an 11-city l∞ instance, 1.7 %
-            // shorter, got the 90 iterations left after the first
-            // re-solve and stopped unverified.
+            // before this cap), except that once per search one ranked
+            // shorter than the incumbent may take up to the whole budget:
+            // the best-ranked neighbour of an 11-city l∞ instance, 1.7 %
+            // shorter, got the 90 iterations left after the first re-solve
+            // and stopped unverified. (Overrunning for every promising
+            // neighbour cost a 20-city instance 8 s on a repair stage that
+            // ran to its cap.)
             if let Some(n) = limits.iterations {
-                o.solve.max_iter = o.solve.max_iter.min(n.max(1));
+                let left = n.saturating_sub(log.iterations).max(1);
+                let cap = if promising && !overrun && left < n {
+                    overrun = true;
+                    n
+                } else {
+                    left
+                };
+                o.solve.max_iter = o.solve.max_iter.min(cap);
                 // Nor fall back on the SQP: a neighbour the interior point
                 // cannot solve is skipped (an order that breaks a window
                 // kept the SQP busy 8 s on a 20-city instance).
