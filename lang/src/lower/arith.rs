@@ -81,16 +81,23 @@ impl<'a> Lowerer<'a> {
             (Val::S(x), Val::S(y)) => Some(Val::S(f(&mut self.g, x, y))),
             (Val::V(xs), Val::V(ys)) => {
                 if xs.len() != ys.len() {
-                    self.emit(err(
-                        "E0104",
-                        format!(
-                            "shape mismatch: vectors of {} and {} components",
+                    self.emit(
+                        err(
+                            "E0104",
+                            format!(
+                                "shape mismatch: vectors of {} and {} components",
+                                xs.len(),
+                                ys.len()
+                            ),
+                            span,
+                            "here",
+                        )
+                        .with_help(format!(
+                            "write one value per component on both sides: {} here (a declared vector's length is its declaration's, e.g. `label l[{}]`)",
                             xs.len(),
-                            ys.len()
-                        ),
-                        span,
-                        "here",
-                    ));
+                            xs.len()
+                        )),
+                    );
                     return None;
                 }
                 if matches!(op, BinOp::Mul | BinOp::Div | BinOp::Pow) {
