@@ -375,6 +375,26 @@ fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
 }
 
 #[test]
+fn the_direct_strategy_answers_with_its_best_verified_stage() {
+    let out = tmp("split-dwell-direct");
+    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
+        .arg("solve")
+        .arg(root().join("tests/models/solve/split_dwell_line.tgx"))
+        .args(["--strategy", "direct", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run tgxc");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    let j = v["objective"].as_f64().expect("objective");
+    assert!(j >= 9.5 - 1e-6, "{j} below the optimum 9.5");
+    assert!(j < 9.5 * 1.001, "{j} more than 0.1 % above 9.5");
+}
+
+#[test]
 fn set_algebra_whose_first_cell_is_empty_solves_in_1d_and_3d() {
     // The guess skipped empty cells and numbered the rest; the dwell rows
     // counted all of them, so the visit was held in an empty cell.

@@ -347,6 +347,8 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
     let mut history: Vec<Option<(f64, f64)>> = vec![None; shift.len()];
     let mut prev: Option<Solution> = None;
     let mut last: Option<(Solution, Report)> = None;
+    // The best converged, verified stage (by the exact objective).
+    let mut best: Option<(Solution, Report)> = None;
     let widths = opts.widths.iter().copied();
     let corrections = std::iter::repeat_n(*opts.widths.last().unwrap_or(&0.02), opts.corrections);
     for (k, width) in widths.chain(corrections).enumerate() {
@@ -404,6 +406,14 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
             }
         }
         prev = Some(sol.clone());
+        if converged
+            && report.verified
+            && best
+                .as_ref()
+                .is_none_or(|(_, b): &(Solution, Report)| report.objective < b.objective)
+        {
+            best = Some((sol.clone(), report.clone()));
+        }
         last = Some((sol, report));
         if !converged || done {
             break;
@@ -417,6 +427,21 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
             "the direct strategy needs at least one smoothing width".into(),
         ))
     })?;
+    // Every stage's answer is judged exactly: a converged, verified stage
+    // that beats the last one is the answer (a correction stage ending at
+    // its iteration limit replaced a verified 9.5008 by 9.5118, exit 5; an
+    // unverified last stage replaced a verified 21.416, exit 3).
+    let last_ok =
+        report.verified && matches!(solution.status, Status::Optimal | Status::Acceptable);
+    let (solution, report) = match best {
+        Some((bs, br))
+            if !last_ok
+                || br.objective < report.objective - 1e-9 * (1.0 + report.objective.abs()) =>
+        {
+            (bs, br)
+        }
+        _ => (solution, report),
+    };
     Ok(Outcome {
         solution,
         report,
