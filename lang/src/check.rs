@@ -191,7 +191,7 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
             );
             continue;
         }
-        if s.moving && s.role == Role::City {
+        if s.moving && s.role == Role::City && !lone {
             out.push(Diagnostic::warning(
                 "W0150",
                 format!(

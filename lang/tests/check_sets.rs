@@ -284,3 +284,17 @@ fn a_shape_whose_data_overflows_is_an_error_at_the_set() {
         Some("check the data values this set uses: they overflow or leave a function's domain")
     );
 }
+
+#[test]
+fn a_lone_moving_city_gets_no_disjointness_warning() {
+    // Nothing to be disjoint from; two moving cities still get W0150.
+    let out = check(&model("", "city C = disk([5 - 0.5 * t, 0], 1)"));
+    assert!(out.diags.is_empty(), "{}", out.render());
+    let out = check(&model(
+        "",
+        "city C = disk([5 - 0.5 * t, 0], 1)\ncity D = disk([-5, 0], 1)",
+    ));
+    let w: Vec<&str> = out.diags.iter().map(|d| d.code).collect();
+    assert_eq!(w, ["W0150"], "{}", out.render());
+    assert!(out.diags[0].message.contains("moves with time"));
+}
