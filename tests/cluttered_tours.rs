@@ -184,7 +184,7 @@ fn check(seed: u64, n: usize, m: usize, kind: Cities) {
     // (0.25 s): a phase stretched over a mesh sized from the guess had
     // 0.67 s intervals, and its route cut through two overlapping zones
     // between nodes where no margin could hold it (runtime/src/strategy/
-    // sequenced.rs, `SequencedModel::cap_durations`).
+    // sequenced/mod.rs, `SequencedModel::cap_durations`).
     let phases = v["discrete"]["phases"].as_array().expect("discrete phases");
     for (k, ph) in phases.iter().enumerate().step_by(2) {
         let t: Vec<f64> = ph["t"]
@@ -221,7 +221,7 @@ fn twelve_cities_among_twenty_four_zones() {
 /// Long dwells in long, narrow cities: the dwell rows hold the nodes
 /// inside, the route between them leaves the city, and `T[C[i]]` falls
 /// short. The repair tightens only the members that left, by the depth of
-/// the excursion (runtime/src/strategy/sequenced.rs `dwell_excursions`);
+/// the excursion (runtime/src/strategy/margins.rs `dwell_excursions`);
 /// a global margin multiplied per failing dwell once pushed every dwell to
 /// its city's centre (n160_z24: 460 -> 710, unverified).
 #[test]

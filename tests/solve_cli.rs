@@ -172,13 +172,19 @@ fn data_of_the_wrong_shape_is_an_error_naming_the_item() {
 /// `tgxc solve` of a model in `tests/models/solve` with data from
 /// `examples/data` or this directory, timed.
 fn solve_timed(model: &Path, data: &Path, out: &Path) -> (i32, String, f64) {
+    solve_with(model, data, out, &[])
+}
+
+/// [`solve_timed`] with further options.
+fn solve_with(model: &Path, data: &Path, out: &Path, extra: &[&str]) -> (i32, String, f64) {
     let t = std::time::Instant::now();
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_tgxc"));
     cmd.arg("solve")
         .arg(model)
         .arg("--out")
         .arg(out)
-        .arg("--quiet");
+        .arg("--quiet")
+        .args(extra);
     if !data.as_os_str().is_empty() {
         cmd.arg("--data").arg(data);
     }
@@ -377,15 +383,13 @@ fn a_forbidden_ball_on_the_straight_route_in_3d_is_flown_around() {
 #[test]
 fn the_direct_strategy_answers_with_its_best_verified_stage() {
     let out = tmp("split-dwell-direct");
-    let o = Command::new(env!("CARGO_BIN_EXE_tgxc"))
-        .arg("solve")
-        .arg(root().join("tests/models/solve/split_dwell_line.tgx"))
-        .args(["--strategy", "direct", "--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .expect("run tgxc");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(0), "{err}");
+    let (code, err, _) = solve_with(
+        &root().join("tests/models/solve/split_dwell_line.tgx"),
+        Path::new(""),
+        &out,
+        &["--strategy", "direct"],
+    );
+    assert_eq!(code, 0, "{err}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
     let _ = std::fs::remove_dir_all(&out);

@@ -129,7 +129,7 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// feasible order, and the default answer must verify and beat that
 /// schedule's final time. Dwells that start at a window's opening came
 /// out of the interior point 2e-6 s short and the repair, which only knew
-/// spatial margins, never closed them (runtime/src/strategy/sequenced.rs,
+/// spatial margins, never closed them (runtime/src/strategy/sequenced/mod.rs,
 /// `Margins::endpoint`).
 #[test]
 fn twenty_cities_with_windows_around_a_feasible_schedule() {

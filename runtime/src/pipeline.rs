@@ -38,11 +38,12 @@ use crate::strategy::guess::infer_hints;
 use crate::strategy::moves::{improve_order, MoveLimits, MoveLog};
 use crate::strategy::sequenced::{solve_sequenced, SequencedOptions};
 use crate::strategy::{
-    polish_direct, solve_direct_seeded, DirectOptions, Outcome, Phase, StrategyError, Timings,
+    converged, polish_direct, solve_direct_seeded, DirectOptions, Outcome, Phase, StrategyError,
+    Timings,
 };
 use crate::tgraph::Problem;
 use crate::verify::{verify, SolutionTrajectory, Tolerances};
-use crate::{Algorithm, LineSearch, Scheme, Solution, Status};
+use crate::{Algorithm, LineSearch, Scheme, Solution};
 
 mod front;
 mod presolve;
@@ -392,10 +393,6 @@ impl Report {
     }
 }
 
-fn converged(s: Status) -> bool {
-    matches!(s, Status::Optimal | Status::Acceptable)
-}
-
 /// Whether an unconverged answer's objective or variables have run away.
 fn diverging(sol: &Solution, objective: f64) -> bool {
     if converged(sol.status) {
@@ -578,13 +575,9 @@ fn window_miss_note(
 /// ([`crate::strategy::guess::cannot_move`]).
 fn standstill_note(problem: &Problem, hints: &crate::tgraph::Hints) -> Option<String> {
     let nx = problem.nx();
-    let cols: Vec<usize> = match (hints.velocity, hints.position_rate) {
-        (Some(v), _) => v.to_vec(),
-        (None, Some(w)) => w.iter().map(|&c| nx + c).collect(),
-        _ => return None,
-    };
+    let cols = crate::strategy::probe::speed_cols(problem, hints)?;
     let probe = crate::strategy::guess::probe_point(problem);
-    if !crate::strategy::guess::cannot_move(problem, &cols, &probe) {
+    if !crate::strategy::probe::cannot_move(problem, &cols, &probe) {
         return None;
     }
     let names: Vec<&str> = cols

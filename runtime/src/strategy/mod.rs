@@ -17,6 +17,7 @@ pub mod margins;
 pub mod moves;
 pub mod order;
 pub mod periodic;
+pub(crate) mod probe;
 pub mod refine;
 mod rows;
 pub mod sequenced;
@@ -100,6 +101,11 @@ pub struct Stage {
     pub mesh_error: Option<f64>,
 }
 
+/// Whether an NLP status is a converged answer (optimal or acceptable).
+pub(crate) fn converged(s: Status) -> bool {
+    matches!(s, Status::Optimal | Status::Acceptable)
+}
+
 /// The result of a strategy: the last solution, its exact verification and
 /// the stages that led to it.
 #[derive(Clone, Debug)]
@@ -166,13 +172,11 @@ pub(crate) fn solve_stage(
         ..so.clone()
     };
     let first = judged_solve(problem, model, &first_opts, tol, width, timings, phase);
-    let good = |r: &(Solution, Report, Stage)| {
-        r.2.verified && matches!(r.0.status, Status::Optimal | Status::Acceptable)
-    };
+    let good = |r: &(Solution, Report, Stage)| r.2.verified && converged(r.0.status);
     if first.as_ref().is_ok_and(good) {
         return first;
     }
-    let converged = |s: &Solution| matches!(s.status, Status::Optimal | Status::Acceptable);
+    let converged = |s: &Solution| converged(s.status);
     if first
         .as_ref()
         .is_ok_and(|r| converged(&r.0) && (judge.repairable)(&r.1))
@@ -380,7 +384,7 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
         };
         let (sol, report, stage) = solve_stage(problem, &model, &so, &judge, &mut timings, phase)?;
         stages.push(stage);
-        let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
+        let converged = converged(sol.status);
         let done = correcting && report.verified;
         // Next correction: find the shift `s` at which the smoothing's
         // overcount `d(s) = Q - exact` equals `s` (plus a small margin), by
@@ -431,8 +435,7 @@ pub fn solve_direct(problem: &Problem, opts: &DirectOptions) -> Result<Outcome, 
     // that beats the last one is the answer (a correction stage ending at
     // its iteration limit replaced a verified 9.5008 by 9.5118, exit 5; an
     // unverified last stage replaced a verified 21.416, exit 3).
-    let last_ok =
-        report.verified && matches!(solution.status, Status::Optimal | Status::Acceptable);
+    let last_ok = report.verified && converged(solution.status);
     let (solution, report) = match best {
         Some((bs, br))
             if !last_ok
@@ -510,7 +513,7 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
         )?;
         phase = Phase::Repair;
         stages.push(stage);
-        let converged = matches!(sol.status, Status::Optimal | Status::Acceptable);
+        let converged = converged(sol.status);
         let next = match sol.phases.first() {
             Some(ph) if converged && sol.phases.len() == 1 => {
                 let n = ph.interval_nodes.len().saturating_sub(1);

@@ -350,7 +350,8 @@ pub fn improve_order(
             // finished under the solve's own limits, and kept only if that
             // converges and verifies (a 20-city l∞ instance ended on a
             // verified, better, unconverged move: exit 5 by default).
-            let capped = o.solve.max_iter < opts.solve.max_iter && !converged(&r);
+            let capped = o.solve.max_iter < opts.solve.max_iter
+                && !super::converged(r.outcome.solution.status);
             if capped && new < old - IMPROVEMENT * old.abs().max(1.0) {
                 let mut full = o.clone();
                 full.solve.max_iter = opts.solve.max_iter;
@@ -363,7 +364,7 @@ pub fn improve_order(
                     continue;
                 };
                 log.iterations += f.outcome.stages.iter().map(|s| s.iterations).sum::<usize>();
-                if !f.outcome.report.verified || !converged(&f) {
+                if !f.outcome.report.verified || !super::converged(f.outcome.solution.status) {
                     continue;
                 }
                 r = f;
@@ -399,14 +400,6 @@ pub fn improve_order(
     }
     log.secs = start.elapsed().as_secs_f64();
     Ok((best, log))
-}
-
-/// Whether the answer's NLP converged.
-fn converged(r: &Sequenced) -> bool {
-    matches!(
-        r.outcome.solution.status,
-        crate::Status::Optimal | crate::Status::Acceptable
-    )
 }
 
 #[cfg(test)]
