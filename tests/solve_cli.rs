@@ -478,3 +478,59 @@ fn solve_model_verified(model: &str) -> serde_json::Value {
     let _ = std::fs::remove_dir_all(&out);
     v
 }
+
+#[test]
+fn a_visit_counts_only_where_the_controls_take_the_vehicle() {
+    // A Dubins car turning back to a disk: judged on its collocated states
+    // it "reached" the disk at 6.28484, below the optimum 6.2850938, while
+    // its re-integrated controls passed 2.4e-4 beside it. The visit is now
+    // judged on the replayed trajectory as well, so a verified answer is
+    // one the controls achieve, and never better than the optimum.
+    let opt = 6.285_093_8;
+    for scheme in ["piecewise-constant", "trapezoidal"] {
+        let out = tmp(&format!("dubins-{scheme}"));
+        let (code, err, _) = solve_with(
+            &root().join("tests/models/solve/dubins_to_disk.tgx"),
+            Path::new(""),
+            &out,
+            &["--scheme", scheme],
+        );
+        assert_eq!(code, 0, "{scheme}: {err}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap())
+                .unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        let j = v["objective"].as_f64().expect("objective");
+        assert!(j >= opt - 1e-7, "{scheme}: {j} below the optimum {opt}");
+        assert!(j < opt * (1.0 + 1e-4), "{scheme}: {j} more than 1e-4 above");
+        let failed: Vec<_> = v["checks"]
+            .as_array()
+            .expect("checks")
+            .iter()
+            .filter(|c| c["holds"] != true)
+            .collect();
+        assert!(failed.is_empty(), "{scheme}: {failed:?}");
+    }
+}
+
+#[test]
+fn an_end_in_a_box_solves_written_in_place_or_declared() {
+    // `l(tf) in box(..)` was one endpoint row on the box's set function (a
+    // max of its faces): nonsmooth, the solve ended at its iteration limit
+    // (exit 3) where a disk end solved. It is now the coordinates' bounds.
+    // Declared as a city with no functional on it, the box was also made
+    // a stop of the tour (an l∞ instance 23.0 against 12.0).
+    let opt = 13f64.sqrt() + 10f64.sqrt();
+    for model in ["end_in_box_inline.tgx", "end_in_box_declared.tgx"] {
+        let v = solve_model_verified(model);
+        let j = v["objective"].as_f64().expect("objective");
+        assert!(j >= opt - 1e-7, "{model}: {j} below the optimum {opt}");
+        assert!(
+            j < opt * (1.0 + 1e-4),
+            "{model}: {j} more than 1e-4 above {opt}"
+        );
+        // One stop: A (Fin is where the route ends, not a visit).
+        let order = v["order"].as_array().expect("order");
+        assert_eq!(order.len(), 1, "{model}: {order:?}");
+    }
+}

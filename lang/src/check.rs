@@ -152,6 +152,23 @@ pub fn check_geometry(m: &Model, inst: &Instance, set_spans: &[Span]) -> Vec<Dia
                 }
             };
             let window = s.window.and_then(|(a, b)| Some((ev(&a)?, ev(&b)?)));
+            if let Some((a, b)) = window.filter(|(a, b)| a > b) {
+                out.push(
+                    Diagnostic::error(
+                        "E0116",
+                        format!(
+                            "invalid time window for {}: it opens at {} after it closes at {}",
+                            member_name(m, sid, v),
+                            fmt_num(a),
+                            fmt_num(b)
+                        ),
+                        span,
+                        "with this data",
+                    )
+                    .with_help("write `during [open, close]` with open <= close"),
+                );
+                continue;
+            }
             let (blo, bhi) = bbox(&shape);
             members.push(Member {
                 set: sid,

@@ -100,6 +100,16 @@ impl Shape {
                         k + 1
                     ));
                 }
+                // The set function is scaled by the half-widths (a point
+                // box made the solve write NaN into the endpoint).
+                if let Some(k) = (0..lo.len()).find(|&k| lo[k] == hi[k]) {
+                    return Err(format!(
+                        "the box has no width in coordinate {} (both corners at {}); \
+                         for a point, use a small disk or ball around it",
+                        k + 1,
+                        lo[k]
+                    ));
+                }
             }
         }
         Ok(())

@@ -84,9 +84,12 @@ pub enum Improve {
     /// solve's NLP iterations, stopping after
     /// [`crate::strategy::moves::AUTO_STALE_MOVES`] re-solves in a row
     /// without improvement; not when the order is given, nor for fewer
-    /// than 2 visits; neighbours only up to
-    /// [`crate::strategy::moves::AUTO_MAX_VISITS`] visits (above, only
-    /// the seed's alternative first orders).
+    /// than 2 visits; whole re-solves of neighbours up to
+    /// [`crate::strategy::moves::AUTO_MAX_VISITS`] visits; above, the
+    /// seed's alternative first orders and, where the problem allows it
+    /// ([`crate::strategy::window`]), neighbours that change at most
+    /// [`crate::strategy::window::WINDOW_MAX`] consecutive visits,
+    /// re-solved as a window of the route.
     #[default]
     Auto,
     /// A wall-clock budget (`--improve S`).
@@ -459,7 +462,8 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
                     if opts.order.is_none()
                         && r.order.len() >= 2
                         && (r.order.len() <= crate::strategy::moves::AUTO_MAX_VISITS
-                            || !r.alternatives.is_empty()) =>
+                            || !r.alternatives.is_empty()
+                            || crate::strategy::window::eligible(problem).is_some()) =>
                 {
                     let first: usize = r.outcome.stages.iter().map(|s| s.iterations).sum();
                     let limit = opts.time_limit.unwrap_or(DEFAULT_TIME_LIMIT_SEQUENCED);
@@ -538,7 +542,8 @@ pub fn solve(job: &Job, opts: &Options) -> Result<Report, Error> {
         verdict: Verdict::NotVerified,
         message: None,
     };
-    let (verdict, mut message) = judge_verdict(report.solution(), report.verification());
+    let sense = if job.maximize { -1.0 } else { 1.0 };
+    let (verdict, mut message) = judge_verdict(report.solution(), report.verification(), sense);
     if let (Some(m), Some(h)) = (message.as_mut(), &hints) {
         let notes = [
             window_miss_note(problem, h, &report.order),
@@ -593,15 +598,22 @@ fn standstill_note(problem: &Problem, hints: &crate::tgraph::Hints) -> Option<St
     ))
 }
 
-/// The verdict and the message of an answer.
-fn judge_verdict(sol: &Solution, rep: &crate::verify::Report) -> (Verdict, Option<String>) {
+/// The verdict and the message of an answer; `sense` is -1 for a
+/// maximised model (the message's objectives in the model's sense, as the
+/// summary line prints them).
+fn judge_verdict(
+    sol: &Solution,
+    rep: &crate::verify::Report,
+    sense: f64,
+) -> (Verdict, Option<String>) {
     let status = status_str(sol.status);
     if diverging(sol, rep.objective) {
         return (
             Verdict::Unbounded,
             Some(format!(
                 "the objective diverges (exact objective {:e}, NLP objective {:e}, status {status}): the problem looks unbounded; bound the variables the objective drives",
-                rep.objective, sol.objective
+                sense * rep.objective,
+                sense * sol.objective
             )),
         );
     }
@@ -815,8 +827,9 @@ pub fn detail_lines(job: &Job, r: &Report) -> Vec<String> {
             ));
         }
         out.push(format!(
-            "order moves: {} neighbouring order(s) re-solved in {:.2} s ({} NLP iterations) of {}, {} verified, {} improvement(s); stopped: {}",
+            "order moves: {} neighbouring order(s) re-solved ({} as windows of the route) in {:.2} s ({} NLP iterations) of {}, {} verified, {} improvement(s); stopped: {}",
             log.tried,
+            log.windows,
             log.secs,
             log.iterations,
             limits.describe(),

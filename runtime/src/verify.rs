@@ -87,6 +87,9 @@ pub struct Tolerances {
     /// controls produce when re-integrated (RK4 from the initial state):
     /// a verified objective is one the controls achieve.
     pub objective: f64,
+    /// Tolerance, scaled by `1 + |bound|`, of an endpoint row evaluated
+    /// with the functionals and integrals of the re-integrated controls.
+    pub replay: f64,
 }
 
 impl Default for Tolerances {
@@ -97,6 +100,7 @@ impl Default for Tolerances {
             dynamics: 1e-3,
             grid: 4000,
             objective: 1e-6,
+            replay: 1e-6,
         }
     }
 }
@@ -125,6 +129,10 @@ pub enum CheckKind {
     Endpoint { row: usize },
     /// The objective of the re-integrated controls against the answer's.
     Achieved,
+    /// Endpoint row `row` with the functionals and integrals of the
+    /// re-integrated controls (set membership judged on the trajectory the
+    /// controls produce, not on the answer's states).
+    Replayed { row: usize },
     /// The trajectory could not be evaluated (a domain error between nodes).
     Evaluation,
 }
@@ -161,6 +169,11 @@ pub struct Report {
     pub visits: Vec<Visit>,
     pub checks: Vec<Check>,
     pub verified: bool,
+    /// City members `(family, member)` whose functionals the re-integrated
+    /// controls change, with the largest amount the replayed trajectory's
+    /// set function exceeds the answer's while the answer is inside (how
+    /// much deeper the answer must stay for its controls to get there).
+    pub replay_shifts: Vec<((usize, usize), f64)>,
 }
 
 impl Report {
@@ -409,42 +422,140 @@ pub(crate) fn quad(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, cells: usize) 
     0.5 * h * s
 }
 
-#[allow(clippy::needless_range_loop)] // parallel arrays indexed together
-/// Verifies `traj` (with statics `p` already inside its points) against the
-/// exact definitions of `problem`.
-pub fn verify(
+/// How many times the tolerance, and the sum of the grid cells' own
+/// errors, the drift of a replay from `t0` must be for the dynamics to be
+/// judged cell by cell (an unstable plant).
+const AMPLIFIED: f64 = 100.0;
+
+/// One classical RK4 step of the dynamics from `(a, x)` to `b`, with the
+/// controls (and statics) read from `traj`. Stage times are nudged inside
+/// `(a, b)` so a control jump at a breakpoint is seen from the correct side.
+/// The grid merges points closer than `merge`, so a phase boundary can sit
+/// up to `merge` inside the cell (a dwell the solver shrank to ~1e-9): the
+/// nudge steps past that sliver too, or the first stage reads the shrunk
+/// phase's control for the whole cell.
+fn rk4_step(
     problem: &Problem,
     traj: &dyn Trajectory,
-    tol: &Tolerances,
-) -> Result<Report, EvalError> {
-    let nx = problem.nx();
-    let nu = problem.nu();
-    let np = problem.np();
-    let nv = problem.nv();
-    let mut ctx = Ctx {
-        traj,
-        v: vec![0.0; nv],
-    };
-    let g = grid(traj, tol.grid);
-    let (t0, tf) = (traj.t0(), traj.tf());
-    let mut checks = Vec::new();
-    let mut one = [0.0];
+    x: &mut [f64],
+    (a, b): (f64, f64),
+    merge: f64,
+    v: &mut [f64],
+) -> Result<(), EvalError> {
+    let nx = x.len();
+    let nv = v.len();
+    let h = b - a;
+    if h <= 0.0 {
+        return Ok(());
+    }
+    let nudge = (1e-9 * h).max(2.0 * merge).min(0.25 * h);
+    let stages = [
+        (a + nudge, 0.0),
+        (a + 0.5 * h, 0.5),
+        (a + 0.5 * h, 0.5),
+        (b - nudge, 1.0),
+    ];
+    let mut ks = [vec![0.0; nx], vec![0.0; nx], vec![0.0; nx], vec![0.0; nx]];
+    for s in 0..4 {
+        let (ts, c) = stages[s];
+        let (lo, hi) = (traj.t0(), traj.tf());
+        traj.point(ts.clamp(lo.min(hi), hi.max(lo)), v);
+        for i in 0..nx {
+            let base = if s == 0 { 0.0 } else { ks[s - 1][i] };
+            v[i] = x[i] + c * h * base;
+        }
+        v[nv - 1] = a + c * h;
+        problem
+            .dynamics
+            .kernel
+            .eval(v, &problem.dynamics.params, &mut ks[s])?;
+    }
+    for i in 0..nx {
+        x[i] += h / 6.0 * (ks[0][i] + 2.0 * ks[1][i] + 2.0 * ks[2][i] + ks[3][i]);
+    }
+    Ok(())
+}
 
-    // Set membership: every family member's inside intervals.
+/// The trajectory the answer's controls produce: the states of an RK4
+/// integration of the controls from `x(t0)` at the verification grid's
+/// points, continued between them by one RK4 step from the point before;
+/// controls and statics are the answer's. Set membership, functionals and
+/// integrals judged on it are the ones the controls achieve (a route whose
+/// collocated states touch a city while its controls pass beside it does
+/// not visit the city).
+struct Replayed<'a> {
+    base: &'a dyn Trajectory,
+    problem: &'a Problem,
+    grid: &'a [f64],
+    /// `grid.len() × nx` states.
+    states: Vec<f64>,
+    merge: f64,
+}
+
+impl Trajectory for Replayed<'_> {
+    fn t0(&self) -> f64 {
+        self.base.t0()
+    }
+    fn tf(&self) -> f64 {
+        self.base.tf()
+    }
+    fn point(&self, t: f64, v: &mut [f64]) {
+        let nx = self.problem.nx();
+        let k = self
+            .grid
+            .partition_point(|&g| g <= t)
+            .saturating_sub(1)
+            .min(self.grid.len() - 1);
+        let mut x = self.states[k * nx..(k + 1) * nx].to_vec();
+        let a = self.grid[k];
+        if t > a && rk4_step(self.problem, self.base, &mut x, (a, t), self.merge, v).is_err() {
+            x.fill(f64::NAN);
+        }
+        self.base.point(t, v);
+        v[..nx].copy_from_slice(&x);
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.base.breakpoints()
+    }
+}
+
+/// What a trajectory does with the sets: every member's inside intervals
+/// (clipped to its window) and, per forbidden member, its least set
+/// function within the window.
+struct Membership {
+    intervals: Vec<Vec<Vec<(f64, f64)>>>,
+    /// `(family, member, least phi)` of forbidden members.
+    forbidden: Vec<(usize, usize, f64)>,
+}
+
+/// `only`: judge only these members (the others get no intervals).
+fn membership(
+    problem: &Problem,
+    ctx: &mut Ctx,
+    g: &[f64],
+    only: Option<&[(usize, usize)]>,
+) -> Result<Membership, EvalError> {
+    let nv = problem.nv();
+    let (t0, tf) = (ctx.traj.t0(), ctx.traj.tf());
     let mut phi_err: Option<EvalError> = None;
-    let mut member_intervals: Vec<Vec<Vec<(f64, f64)>>> = Vec::new();
+    let mut intervals: Vec<Vec<Vec<(f64, f64)>>> = Vec::new();
+    let mut forbidden = Vec::new();
     // The trajectory at the grid points, interpolated once for all members
     // (500 overlapping CETSP disks spent 17 s re-interpolating it).
     let mut table: Vec<f64> = Vec::new();
     if !problem.sets.is_empty() {
         table.reserve(g.len() * nv);
-        for &t in &g {
+        for &t in g {
             table.extend_from_slice(ctx.at(t));
         }
     }
     for (fi, fam) in problem.sets.iter().enumerate() {
         let mut per = Vec::new();
         for (mi, m) in fam.members.iter().enumerate() {
+            if only.is_some_and(|o| !o.contains(&(fi, mi))) {
+                per.push(Vec::new());
+                continue;
+            }
             let mut phi = |t: f64| {
                 let v = match g.binary_search_by(|x| x.total_cmp(&t)) {
                     Ok(k) => &table[k * nv..(k + 1) * nv],
@@ -460,7 +571,7 @@ pub fn verify(
                     }
                 }
             };
-            let iv = inside_intervals(&mut phi, &g, 1.0);
+            let iv = inside_intervals(&mut phi, g, 1.0);
             let iv = clip(&iv, m.window);
             if fam.role == SetRole::Forbidden {
                 // Deepest penetration (min phi) within the window.
@@ -477,49 +588,33 @@ pub fn verify(
                         worst = worst.min(golden_min(&mut phi, a, b).1);
                     }
                 }
-                checks.push(check(
-                    CheckKind::Outside {
-                        family: fi,
-                        member: mi,
-                    },
-                    format!("outside {}", fam.member_name(mi)),
-                    worst,
-                    -tol.forbidden,
-                    f64::INFINITY,
-                    0.0,
-                ));
+                forbidden.push((fi, mi, worst));
             }
             per.push(iv);
         }
-        member_intervals.push(per);
+        intervals.push(per);
     }
     if let Some(e) = phi_err {
         return Err(e);
     }
+    Ok(Membership {
+        intervals,
+        forbidden,
+    })
+}
 
-    // Visits (cities only).
-    let mut visits = Vec::new();
-    for (fi, fam) in problem.sets.iter().enumerate() {
-        if fam.role != SetRole::City {
-            continue;
-        }
-        for (mi, iv) in member_intervals[fi].iter().enumerate() {
-            for &(a, b) in iv {
-                visits.push(Visit {
-                    family: fi,
-                    member: mi,
-                    enter: a,
-                    exit: b,
-                });
-            }
-        }
-    }
-    visits.sort_by(|a, b| a.enter.total_cmp(&b.enter));
-
-    // Functionals.
+/// The exact values of the problem's functionals from the inside intervals.
+fn functionals(
+    problem: &Problem,
+    ctx: &mut Ctx,
+    intervals: &[Vec<Vec<(f64, f64)>>],
+    cells: usize,
+) -> Result<Vec<f64>, EvalError> {
+    let (t0, tf) = (ctx.traj.t0(), ctx.traj.tf());
+    let mut one = [0.0];
     let mut fvals = Vec::with_capacity(problem.functionals.len());
     for f in &problem.functionals {
-        let iv = &member_intervals[f.family][f.member];
+        let iv = &intervals[f.family][f.member];
         let tot: f64 = iv.iter().map(|(a, b)| b - a).sum();
         let val = match &f.kind {
             FunctionalKind::TimeOnTask => tot,
@@ -540,7 +635,7 @@ pub fn verify(
             FunctionalKind::Return(rate) => {
                 let mut s = 0.0;
                 for &(a, b) in iv {
-                    let cells = ((b - a) / (tf - t0) * tol.grid as f64).ceil() as usize;
+                    let n = ((b - a) / (tf - t0) * cells as f64).ceil() as usize;
                     let mut err = None;
                     s += quad(
                         |t| match ctx.scalar(rate, t, &mut one) {
@@ -552,7 +647,7 @@ pub fn verify(
                         },
                         a,
                         b,
-                        cells.max(4),
+                        n.max(4),
                     );
                     if let Some(e) = err {
                         return Err(e);
@@ -563,8 +658,12 @@ pub fn verify(
         };
         fvals.push(val);
     }
+    Ok(fvals)
+}
 
-    // Integrals.
+/// The problem's integrals by Gauss quadrature on every grid cell.
+fn integrals(problem: &Problem, ctx: &mut Ctx, g: &[f64]) -> Result<Vec<f64>, EvalError> {
+    let mut one = [0.0];
     let mut qvals = Vec::with_capacity(problem.integrals.len());
     for (_, q) in &problem.integrals {
         let mut s = 0.0;
@@ -588,6 +687,66 @@ pub fn verify(
         }
         qvals.push(s);
     }
+    Ok(qvals)
+}
+
+#[allow(clippy::needless_range_loop)] // parallel arrays indexed together
+/// Verifies `traj` (with statics `p` already inside its points) against the
+/// exact definitions of `problem`.
+pub fn verify(
+    problem: &Problem,
+    traj: &dyn Trajectory,
+    tol: &Tolerances,
+) -> Result<Report, EvalError> {
+    let nx = problem.nx();
+    let nu = problem.nu();
+    let np = problem.np();
+    let nv = problem.nv();
+    let mut ctx = Ctx {
+        traj,
+        v: vec![0.0; nv],
+    };
+    let g = grid(traj, tol.grid);
+    let (t0, tf) = (traj.t0(), traj.tf());
+    let mut checks = Vec::new();
+
+    // Set membership: every family member's inside intervals.
+    let member = membership(problem, &mut ctx, &g, None)?;
+    for &(fi, mi, worst) in &member.forbidden {
+        checks.push(check(
+            CheckKind::Outside {
+                family: fi,
+                member: mi,
+            },
+            format!("outside {}", problem.sets[fi].member_name(mi)),
+            worst,
+            -tol.forbidden,
+            f64::INFINITY,
+            0.0,
+        ));
+    }
+
+    // Visits (cities only).
+    let mut visits = Vec::new();
+    for (fi, fam) in problem.sets.iter().enumerate() {
+        if fam.role != SetRole::City {
+            continue;
+        }
+        for (mi, iv) in member.intervals[fi].iter().enumerate() {
+            for &(a, b) in iv {
+                visits.push(Visit {
+                    family: fi,
+                    member: mi,
+                    enter: a,
+                    exit: b,
+                });
+            }
+        }
+    }
+    visits.sort_by(|a, b| a.enter.total_cmp(&b.enter));
+
+    let fvals = functionals(problem, &mut ctx, &member.intervals, tol.grid)?;
+    let qvals = integrals(problem, &mut ctx, &g)?;
 
     // Bounds and path constraints on the grid.
     let mut worst_x = vec![(f64::INFINITY, f64::NEG_INFINITY); nx];
@@ -664,84 +823,151 @@ pub fn verify(
         }
     }
 
-    // Dynamics: RK4 of the controls from x(t0), against the states.
+    // Dynamics: RK4 of the controls from x(t0), against the states; and
+    // each grid cell alone, from the answer's state at its start.
     let merge = grid_merge(t0, tf);
-    let x0: Vec<f64> = ctx.at(t0)[..nx].to_vec();
-    let mut xi = x0.clone();
+    let mut xi: Vec<f64> = ctx.at(t0)[..nx].to_vec();
+    let mut replay = Vec::with_capacity(g.len() * nx);
+    replay.extend_from_slice(&xi);
+    let mut restarted = replay.clone();
     let mut xscale = vec![1.0f64; nx];
     let mut worst_dyn = 0.0f64;
-    let mut f = vec![0.0; nx];
-    let mut ks = vec![vec![0.0; nx]; 4];
+    let mut local_sum = 0.0f64;
+    let mut vbuf = vec![0.0; nv];
     for k in 0..g.len() - 1 {
-        let (a, b) = (g[k], g[k + 1]);
-        let h = b - a;
-        if h <= 0.0 {
-            continue;
-        }
-        // Stage times nudged inside (a, b) so a control jump at a breakpoint
-        // is seen from the correct side. The grid merges points closer than
-        // `merge`, so a phase boundary can sit up to `merge` inside the
-        // cell (a dwell the solver shrank to ~1e-9): the nudge steps past
-        // that sliver too, or the first stage reads the shrunk phase's
-        // control for the whole cell.
-        let nudge = (1e-9 * h).max(2.0 * merge).min(0.25 * h);
-        let stages = [
-            (a + nudge, 0.0),
-            (a + 0.5 * h, 0.5),
-            (a + 0.5 * h, 0.5),
-            (b - nudge, 1.0),
-        ];
-        for s in 0..4 {
-            let (ts, c) = stages[s];
-            let mut v = ctx.at(ts).to_vec();
-            for i in 0..nx {
-                let base = if s == 0 { 0.0 } else { ks[s - 1][i] };
-                v[i] = xi[i] + c * h * base;
-            }
-            v[nv - 1] = a + c * h;
-            problem
-                .dynamics
-                .kernel
-                .eval(&v, &problem.dynamics.params, &mut f)?;
-            ks[s].copy_from_slice(&f);
-        }
-        for i in 0..nx {
-            xi[i] += h / 6.0 * (ks[0][i] + 2.0 * ks[1][i] + 2.0 * ks[2][i] + ks[3][i]);
-        }
-        let xs = ctx.at(b)[..nx].to_vec();
+        let mut xl = ctx.at(g[k])[..nx].to_vec();
+        rk4_step(problem, traj, &mut xi, (g[k], g[k + 1]), merge, &mut vbuf)?;
+        rk4_step(problem, traj, &mut xl, (g[k], g[k + 1]), merge, &mut vbuf)?;
+        replay.extend_from_slice(&xi);
+        restarted.extend_from_slice(&xl);
+        let xs = ctx.at(g[k + 1])[..nx].to_vec();
+        let mut local = 0.0f64;
         for i in 0..nx {
             xscale[i] = xscale[i].max(xs[i].abs());
             worst_dyn = worst_dyn.max((xi[i] - xs[i]).abs() / xscale[i]);
+            local = local.max((xl[i] - xs[i]).abs() / xscale[i]);
         }
+        local_sum += local;
     }
+    // An unstable plant (x' = x + u over 20 time units) multiplies any
+    // rounding by e^20: one integration from t0 rejects every answer. When
+    // the cells' own errors add up to within the tolerance, that drift is
+    // the plant's, not the answer's: the dynamics are judged by the sum of
+    // the cells' errors, and what the controls achieve by the restarted
+    // replay (each cell from the answer's state).
+    // Only a drift of a hundred times the tolerance and the cells' sum: a
+    // cell's velocity error carried into the position over the horizon
+    // (x'' = -x + u over pi) is the answer's error, not the plant's.
+    let amplified = local_sum <= tol.dynamics
+        && worst_dyn > AMPLIFIED * tol.dynamics
+        && worst_dyn > AMPLIFIED * local_sum;
+    let dyn_name = if amplified {
+        format!(
+            "dynamics (RK4 of controls vs states, relative, restarted at every grid point: \
+             the plant amplifies a replay from t0 to {worst_dyn:.3e})"
+        )
+    } else {
+        "dynamics (RK4 of controls vs states, relative)".to_string()
+    };
     checks.push(check(
         CheckKind::Dynamics,
-        "dynamics (RK4 of controls vs states, relative)".into(),
-        worst_dyn,
+        dyn_name,
+        if amplified { local_sum } else { worst_dyn },
         0.0,
         tol.dynamics,
         0.0,
     ));
+    if amplified {
+        replay = restarted;
+        xi = replay[replay.len() - nx..].to_vec();
+    }
 
     // Endpoint with exact functionals and integrals.
     let vt0 = ctx.at(t0).to_vec();
     let vtf = ctx.at(tf).to_vec();
-    let mut e = Vec::with_capacity(problem.ne());
-    e.push(t0);
-    e.extend_from_slice(&vt0[..nx]);
-    e.push(tf);
-    e.extend_from_slice(&vtf[..nx]);
-    e.extend_from_slice(&fvals);
-    e.extend_from_slice(&qvals);
-    e.extend_from_slice(&vt0[nx + nu..nx + nu + np]);
+    let endpoint = |xf: &[f64], fv: &[f64], qv: &[f64]| {
+        let mut e = Vec::with_capacity(problem.ne());
+        e.push(t0);
+        e.extend_from_slice(&vt0[..nx]);
+        e.push(tf);
+        e.extend_from_slice(xf);
+        e.extend_from_slice(fv);
+        e.extend_from_slice(qv);
+        e.extend_from_slice(&vt0[nx + nu..nx + nu + np]);
+        let ep = &problem.endpoint;
+        let mut out = vec![0.0; ep.lo.len() + 1];
+        ep.f.kernel.eval(&e, &ep.f.params, &mut out).map(|()| out)
+    };
+    let out = endpoint(&vtf[..nx], &fvals, &qvals)?;
+
+    // What the controls achieve: membership, functionals and integrals of
+    // the re-integrated trajectory (the answer's states may touch a city
+    // its controls pass beside, or a chattering control may earn an
+    // integral the states only collect at the nodes).
     let ep = &problem.endpoint;
-    let mut out = vec![0.0; ep.lo.len() + 1];
-    ep.f.kernel.eval(&e, &ep.f.params, &mut out)?;
+    let judged = !problem.functionals.is_empty() || !problem.integrals.is_empty();
+    let mut shifts = Vec::new();
+    let (fr, qr) = if judged {
+        let replayed = Replayed {
+            base: traj,
+            problem,
+            grid: &g,
+            states: replay,
+            merge,
+        };
+        let mut rctx = Ctx {
+            traj: &replayed,
+            v: vec![0.0; nv],
+        };
+        // Only the members the functionals are on (the replay judges
+        // functionals; forbidden sets are the answer's to keep out of).
+        let on: Vec<(usize, usize)> = problem
+            .functionals
+            .iter()
+            .map(|f| (f.family, f.member))
+            .collect();
+        let rm = membership(problem, &mut rctx, &g, Some(&on))?;
+        let fr = functionals(problem, &mut rctx, &rm.intervals, tol.grid)?;
+        let qr = integrals(problem, &mut rctx, &g)?;
+        // Per member whose functional the replay changes: how far the
+        // replay lies outside the answer while the answer is inside.
+        for (k, f) in problem.functionals.iter().enumerate() {
+            let key = (f.family, f.member);
+            if (fr[k] - fvals[k]).abs() <= 1e-12 * (1.0 + fvals[k].abs())
+                || shifts.iter().any(|(m, _)| *m == key)
+            {
+                continue;
+            }
+            let fam = &problem.sets[f.family];
+            let params = &fam.members[f.member].params;
+            let mut times = Vec::new();
+            for &(a, b) in &member.intervals[f.family][f.member] {
+                times.extend([a, 0.5 * (a + b), b]);
+                let lo = g.partition_point(|&t| t < a);
+                times.extend(g[lo..].iter().take_while(|&&t| t <= b));
+            }
+            let mut shift = f64::NEG_INFINITY;
+            let (mut pc, mut pr) = ([0.0], [0.0]);
+            for t in times {
+                let vc = ctx.at(t).to_vec();
+                let vr = rctx.at(t);
+                if fam.phi.eval(&vc, params, &mut pc).is_ok()
+                    && fam.phi.eval(vr, params, &mut pr).is_ok()
+                    && (pr[0] - pc[0]).is_finite()
+                {
+                    shift = shift.max(pr[0] - pc[0]);
+                }
+            }
+            if shift > 0.0 {
+                shifts.push((key, shift));
+            }
+        }
+        (fr, qr)
+    } else {
+        (fvals.clone(), qvals.clone())
+    };
     // The objective the controls achieve: the final state re-integrated.
-    let mut replayed = e.clone();
-    replayed[2 + nx..2 + 2 * nx].copy_from_slice(&xi);
-    let mut out_r = vec![0.0; ep.lo.len() + 1];
-    ep.f.kernel.eval(&replayed, &ep.f.params, &mut out_r)?;
+    let out_r = endpoint(&xi, &fr, &qr)?;
     checks.push(check(
         CheckKind::Achieved,
         "objective achieved by the re-integrated controls (relative difference)".into(),
@@ -750,20 +976,45 @@ pub fn verify(
         tol.objective,
         0.0,
     ));
+    let rows_r = if judged {
+        // The final state is the answer's here: its drift is the dynamics
+        // check's to judge, at the dynamics tolerance.
+        Some(endpoint(&vtf[..nx], &fr, &qr)?)
+    } else {
+        None
+    };
     for k in 0..ep.lo.len() {
         let name = ep
             .names
             .get(k)
             .cloned()
             .unwrap_or_else(|| format!("endpoint {k}"));
-        checks.push(check(
+        let own = check(
             CheckKind::Endpoint { row: k },
-            name,
+            name.clone(),
             out[k + 1],
             ep.lo[k],
             ep.hi[k],
             tol.constraint,
-        ));
+        );
+        let holds = own.holds;
+        checks.push(own);
+        // Only where the replay changes a row the answer meets: otherwise
+        // the row's own check says all there is (and its repair is the
+        // answer's, not the mesh's).
+        if let Some(r) = rows_r
+            .as_ref()
+            .filter(|r| holds && (r[k + 1] - out[k + 1]).abs() > 1e-12 * (1.0 + out[k + 1].abs()))
+        {
+            checks.push(check(
+                CheckKind::Replayed { row: k },
+                format!("{name} (re-integrated controls)"),
+                r[k + 1],
+                ep.lo[k],
+                ep.hi[k],
+                tol.replay,
+            ));
+        }
     }
     let verified = out[0].is_finite() && checks.iter().all(|c| c.holds);
     Ok(Report {
@@ -773,6 +1024,7 @@ pub fn verify(
         visits,
         checks,
         verified,
+        replay_shifts: shifts,
     })
 }
 
@@ -1005,6 +1257,56 @@ mod tests {
         let names: Vec<_> = r.failures().map(|c| c.name.clone()).collect();
         assert_eq!(names, ["outside F[1]", "T[C[1]] >= tau[1]"]);
         assert_eq!(r.functionals, vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn membership_is_judged_on_what_the_controls_produce() {
+        // States that cross the city at speed 1, controls that move at 0.3:
+        // with the dynamics tolerance opened wide, the answer's own states
+        // dwell 1 s in the disk, but the re-integrated controls end at
+        // x = 1.2 and never reach it (x >= 1.5). The endpoint row holds on
+        // the states and fails on the replay; the member's shift says how
+        // far the replay lies outside while the answer is inside.
+        let tol = Tolerances {
+            dynamics: 10.0,
+            ..Tolerances::default()
+        };
+        let line = Line {
+            speed: 1.0,
+            claimed: 0.3,
+            y: 0.0,
+        };
+        let r = verify(&problem(0.9), &line, &tol).unwrap();
+        assert!((r.functionals[0] - 1.0).abs() < 1e-12);
+        let names: Vec<_> = r.failures().map(|c| c.name.clone()).collect();
+        assert_eq!(names, ["T[C[1]] >= tau[1] (re-integrated controls)"]);
+        let replayed = r
+            .checks
+            .iter()
+            .find(|c| c.kind == CheckKind::Replayed { row: 0 })
+            .unwrap();
+        assert!((replayed.value - (0.0 - 0.9)).abs() < 1e-12);
+        // phi_replay - phi_answer = 4 ((2 - 0.3 t)^2 - (2 - t)^2) inside the
+        // answer's stay t in [1.5, 2.5], largest at t = 2.8 / 1.82.
+        let ts: f64 = 2.8 / 1.82;
+        let gap = 4.0 * ((2.0 - 0.3 * ts).powi(2) - (2.0 - ts).powi(2));
+        assert_eq!(r.replay_shifts.len(), 1);
+        let ((f, m), shift) = r.replay_shifts[0];
+        assert_eq!((f, m), (0, 0));
+        assert!((shift - gap).abs() < 1e-6, "{shift} against {gap}");
+        // Controls that do produce the states: the replay agrees, no shift.
+        let exact = Line {
+            speed: 1.0,
+            claimed: 1.0,
+            y: 0.0,
+        };
+        let r = verify(&problem(0.9), &exact, &tol).unwrap();
+        assert!(r.verified);
+        assert!(r.replay_shifts.is_empty());
+        assert!(!r
+            .checks
+            .iter()
+            .any(|c| matches!(c.kind, CheckKind::Replayed { .. })));
     }
 
     #[test]

@@ -156,6 +156,29 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(super) fn lower_membership(&mut self, elem: &Expr, set: &ast::SetExpr, span: Span) {
+        // A box is its coordinates' bounds: `lo <= l(tf) <= hi` row by row
+        // (its set function, a max of the faces, made the endpoint
+        // nonsmooth: `l(tf) in box(..)` ended at an iteration limit where
+        // the same end as a disk solved).
+        if let ast::SetExprKind::Shape { name, args } = &set.kind {
+            if name.name == "box" && args.len() == 2 {
+                for (op, bound) in [(RelOp::Ge, &args[0]), (RelOp::Le, &args[1])] {
+                    let rel = Stmt {
+                        kind: StmtKind::Rel {
+                            first: elem.clone(),
+                            rest: vec![ast::RelTail {
+                                op,
+                                op_span: name.span,
+                                rhs: bound.clone(),
+                            }],
+                        },
+                        span,
+                    };
+                    self.lower_end_stmt(&rel);
+                }
+                return;
+            }
+        }
         // elem must be `v(t0)` / `v(tf)` for a pointwise v
         let (inner, at) = match &elem.kind {
             ExprKind::Call { callee, args } if args.len() == 1 => match args[0].as_name() {
@@ -248,6 +271,36 @@ impl<'a> Lowerer<'a> {
                 .with_secondary(self.sets[sid].span, "the set's coordinates are given here"),
             );
             return;
+        }
+        // A declared box with constant corners, the same coordinate rows
+        // as a `box(..)` written in place.
+        let fam = &self.sets[sid];
+        if let (SetShape::Box { lo, hi }, None, false, None) =
+            (&fam.shape, fam.index, fam.moving, &fam.window)
+        {
+            let lo: Option<Vec<f64>> = lo.iter().map(|&e| self.g.as_const(e)).collect();
+            let hi: Option<Vec<f64>> = hi.iter().map(|&e| self.g.as_const(e)).collect();
+            if let (Some(lo), Some(hi)) = (lo, hi) {
+                let mut kb = KB::default();
+                let ends = self.lower_expr(elem, Ctx::End, &mut kb).comps();
+                if ends.len() == lo.len() && lo.len() == hi.len() {
+                    for (k, e) in ends.into_iter().enumerate() {
+                        self.constraints.push(EndConstraint {
+                            kind: ConstraintKind::Boundary,
+                            loops: self.open_loops.clone(),
+                            g: EndKernel {
+                                expr: e,
+                                vars: kb.vars.clone(),
+                                params: kb.params.clone(),
+                            },
+                            lo: lo[k],
+                            hi: hi[k],
+                            span,
+                        });
+                    }
+                    return;
+                }
+            }
         }
         let mut kb = KB::default();
         let v = kb.var(

@@ -520,6 +520,7 @@ fn derived_order_keeps_each_city_once_at_its_longest_visit() {
         visits: vec![visit(0, 0.5, 0.6), visit(1, 1.0, 2.0), visit(0, 3.0, 4.0)],
         checks: vec![],
         verified: true,
+        replay_shifts: vec![],
     };
     assert_eq!(
         visiting_order(&r, &RunInfo::default()),

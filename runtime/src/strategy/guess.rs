@@ -493,7 +493,7 @@ impl Plane {
                     }
                 }
                 match fam.role {
-                    SetRole::City if !parts.is_empty() => {
+                    SetRole::City if !parts.is_empty() && super::measured(problem, fi, mi) => {
                         // The largest cell first; the visits' neighbours
                         // pick the cell once the order is known.
                         let best = (0..parts.len())

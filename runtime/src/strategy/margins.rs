@@ -191,10 +191,29 @@ pub(super) fn repair(
             }
             CheckKind::Dynamics
             | CheckKind::Achieved
+            | CheckKind::Replayed { .. }
             | CheckKind::Endpoint { .. }
             | CheckKind::StateBound { .. }
             | CheckKind::ControlBound { .. }
             | CheckKind::Evaluation => refine = true,
+        }
+    }
+    // The controls, re-integrated, miss what the answer's states reach: the
+    // members they drift out of are held deeper by that drift (the mesh is
+    // refined too, which shrinks the drift itself).
+    // While the dynamics themselves fail, the drift is the mesh's to
+    // shrink: a margin sized on it (3e-2 on a first coarse solve) would be
+    // held for good.
+    let fails = |k: &dyn Fn(&CheckKind) -> bool| report.failures().any(|c| k(&c.kind));
+    if fails(&|k| matches!(k, CheckKind::Replayed { .. }))
+        && !fails(&|k| matches!(k, CheckKind::Dynamics))
+    {
+        for &((f, m), shift) in &report.replay_shifts {
+            let target = (1.25 * shift + 1e-4).min(CITY_MARGIN_MAX);
+            if target > margins.city_of(f, m) {
+                let extra = margins.city_member.entry((f, m)).or_insert(0.0);
+                *extra = target - margins.city;
+            }
         }
     }
     if short_dwell {

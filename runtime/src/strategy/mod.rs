@@ -25,6 +25,7 @@ pub mod space;
 pub mod timed;
 pub mod timings;
 pub mod tour;
+pub mod window;
 mod zones;
 
 use std::time::Duration;
@@ -102,6 +103,16 @@ pub struct Stage {
 }
 
 /// Whether an NLP status is a converged answer (optimal or acceptable).
+/// Whether some functional is on city member `(family, member)`: a city
+/// nothing is measured on is not visited (a finish box declared as a city
+/// for `l(tf) in Fin` was routed through mid-tour: 23.0 against 12.0).
+pub(crate) fn measured(problem: &Problem, family: usize, member: usize) -> bool {
+    problem
+        .functionals
+        .iter()
+        .any(|f| f.family == family && f.member == member)
+}
+
 pub(crate) fn converged(s: Status) -> bool {
     matches!(s, Status::Optimal | Status::Acceptable)
 }
@@ -315,6 +326,7 @@ fn judged_solve(
             holds: false,
         }],
         verified: false,
+        replay_shifts: Vec::new(),
     });
     let stage = Stage {
         width,
@@ -553,18 +565,46 @@ fn solve_direct_refined(problem: &Problem, opts: &DirectOptions) -> Result<Outco
                                 | CheckKind::Path { .. }
                         )
                     });
-                    let dynamics =
-                        fails(|k| matches!(k, CheckKind::Dynamics | CheckKind::Achieved));
-                    let rule = refine::RefineRule {
-                        defect: if dynamics || !bounds {
-                            (0.1 * opts.verify.dynamics).min(0.25 * worst).max(1e-14)
-                        } else {
-                            f64::INFINITY
-                        },
-                        violation: 0.5 * opts.verify.constraint,
-                        max_intervals: 4000,
+                    let dynamics = fails(|k| {
+                        matches!(
+                            k,
+                            CheckKind::Dynamics | CheckKind::Achieved | CheckKind::Replayed { .. }
+                        )
+                    });
+                    // An integral the controls miss by `m` times the
+                    // objective's tolerance is a sum over the whole mesh:
+                    // intervals down to `1/m` of the split threshold are
+                    // split too (Rayleigh, trapezoidal: 10 passes of the
+                    // worst quarter ended 3.1e-6 apart at 1603 intervals),
+                    // as finely as fits. A final state missed is the
+                    // switching intervals' error: split as before (Goddard,
+                    // LGR, split everywhere, grew to 2438 intervals without
+                    // verifying).
+                    let m = report
+                        .failures()
+                        .filter(|c| c.kind == CheckKind::Achieved && !problem.integrals.is_empty())
+                        .map(|c| c.value / c.hi.max(1e-300))
+                        .fold(1.0, f64::max)
+                        .min(64.0);
+                    let mut defect = if dynamics || !bounds {
+                        (0.1 * opts.verify.dynamics)
+                            .min(0.25 * worst / m)
+                            .max(1e-14)
+                    } else {
+                        f64::INFINITY
                     };
-                    refine::refined(ph, &errors, &rule)
+                    loop {
+                        let rule = refine::RefineRule {
+                            defect,
+                            violation: 0.5 * opts.verify.constraint,
+                            max_intervals: 4000,
+                        };
+                        let mesh = refine::refined(ph, &errors, &rule);
+                        if mesh.is_some() || defect >= 0.25 * worst || defect.is_nan() {
+                            break mesh;
+                        }
+                        defect *= 4.0;
+                    }
                 }
             }
             _ => None,

@@ -24,6 +24,7 @@ use std::time::{Duration, Instant};
 
 use super::guess;
 use super::sequenced::{solve_sequenced, Sequenced, SequencedOptions};
+use super::window;
 use super::StrategyError;
 use crate::tgraph::Problem;
 
@@ -49,8 +50,11 @@ pub struct MoveLog {
     pub improvements: Vec<Improvement>,
     /// Whether every neighbour of the final order was tried.
     pub exhausted: bool,
-    /// NLP iterations the re-solves took.
+    /// NLP iterations the re-solves took (a window's scaled by its share
+    /// of the route's phases).
     pub iterations: usize,
+    /// Of the orders solved, how many as a window of the incumbent's route.
+    pub windows: usize,
     /// Why the search stopped.
     pub stop: MoveStop,
 }
@@ -63,6 +67,9 @@ pub enum MoveStop {
     Exhausted,
     /// [`MoveLimits::stale`] re-solves in a row found nothing better.
     Stale,
+    /// [`WINDOW_STALE_MOVES`] window re-solves in a row found nothing
+    /// better.
+    StaleWindows,
     /// The budget ran out.
     Budget,
     /// The iteration budget ([`MoveLimits::iterations`]) ran out.
@@ -78,6 +85,9 @@ impl MoveStop {
         match self {
             MoveStop::Exhausted => "no untried neighbour left".into(),
             MoveStop::Stale => format!("{} re-solves in a row without improvement", limits.stale),
+            MoveStop::StaleWindows => {
+                format!("{WINDOW_STALE_MOVES} window re-solves in a row without improvement")
+            }
             MoveStop::Budget => "the budget ran out".into(),
             MoveStop::Iterations => format!(
                 "the budget of {} NLP iterations ran out",
@@ -92,6 +102,10 @@ impl MoveStop {
 /// `--improve S` search stops (its neighbours are ranked shortest first on
 /// the surrogate, so the later ones rarely win).
 pub const STALE_MOVES: usize = 40;
+
+/// Consecutive window re-solves without improvement after which a search
+/// stops.
+pub const WINDOW_STALE_MOVES: usize = 24;
 
 /// The relative decrease of the objective that counts as an improvement.
 pub const IMPROVEMENT: f64 = 1e-7;
@@ -131,6 +145,9 @@ pub struct MoveLimits {
     /// Whether neighbouring orders are searched (else only the seed's
     /// other first orders are re-solved).
     pub neighbours: bool,
+    /// Whether only neighbours a window re-solve can take are searched
+    /// ([`window`](super::window); above [`AUTO_MAX_VISITS`] by default).
+    pub local: bool,
 }
 
 impl MoveLimits {
@@ -141,6 +158,7 @@ impl MoveLimits {
             iterations: None,
             stale: STALE_MOVES,
             neighbours: true,
+            local: false,
         }
     }
 
@@ -148,11 +166,13 @@ impl MoveLimits {
     /// iterations of an order of `visits` visits, within `left` of the
     /// strategy's time limit: neighbours only up to [`AUTO_MAX_VISITS`].
     pub fn auto(first_iterations: usize, visits: usize, left: Duration) -> Self {
+        let local = visits > AUTO_MAX_VISITS;
         MoveLimits {
             budget: AUTO_TIME_CAP.min(left),
             iterations: Some((AUTO_ITERATION_FACTOR * first_iterations).max(AUTO_MIN_ITERATIONS)),
             stale: AUTO_STALE_MOVES,
-            neighbours: visits <= AUTO_MAX_VISITS,
+            neighbours: true,
+            local,
         }
     }
 
@@ -171,6 +191,12 @@ impl MoveLimits {
 /// Every 2-opt reversal `order[i..=j]` and every move of one visit to
 /// another position, without duplicates and without `order` itself.
 pub fn neighbours<T: Clone + Eq + std::hash::Hash>(order: &[T]) -> Vec<Vec<T>> {
+    neighbours_within(order, order.len())
+}
+
+/// [`neighbours`] that change at most `w` consecutive positions (the
+/// reversals of at most `w` visits, the moves by fewer than `w` places).
+pub fn neighbours_within<T: Clone + Eq + std::hash::Hash>(order: &[T], w: usize) -> Vec<Vec<T>> {
     let n = order.len();
     let mut seen: HashSet<Vec<T>> = HashSet::new();
     seen.insert(order.to_vec());
@@ -181,7 +207,7 @@ pub fn neighbours<T: Clone + Eq + std::hash::Hash>(order: &[T]) -> Vec<Vec<T>> {
         }
     };
     for i in 0..n {
-        for j in i + 1..n {
+        for j in i + 1..n.min(i + w) {
             let mut o = order.to_vec();
             o[i..=j].reverse();
             push(o);
@@ -189,7 +215,7 @@ pub fn neighbours<T: Clone + Eq + std::hash::Hash>(order: &[T]) -> Vec<Vec<T>> {
     }
     for i in 0..n {
         for j in 0..n {
-            if i == j {
+            if i == j || i.abs_diff(j) >= w {
                 continue;
             }
             let mut o = order.to_vec();
@@ -249,6 +275,20 @@ pub fn improve_order(
     let mut overrun = false;
     let hints = guess::infer_hints(problem)?;
     let optional = guess::optional_members(problem, &hints);
+    // Pieces of route re-solved alone (module `window`): neighbours that
+    // change at most WINDOW_MAX consecutive visits.
+    // Only where a full re-solve is out of the budget's reach: a window
+    // fixes the states at its ends, and on 20 cities among 24 zones took a
+    // move that full re-solves improve on (58.8030 against 58.7959).
+    let windows = if limits.local {
+        window::eligible(problem)
+    } else {
+        None
+    };
+    // Window re-solves without improvement in a row (they are cheap: their
+    // own, larger, stale count).
+    let mut stale_windows = 0usize;
+    let mut solved_windows: HashSet<window::Key> = HashSet::new();
     let mut best = first;
     let mut tried: HashSet<Vec<(usize, usize)>> = HashSet::new();
     tried.insert(best.order.clone());
@@ -261,10 +301,20 @@ pub fn improve_order(
         type Ranked = Vec<(Vec<(usize, usize)>, bool)>;
         let (ranked, from_queue): (Ranked, bool) = if let Some(o) = queue.pop() {
             (vec![(o, true)], true)
-        } else if limits.neighbours {
-            let mut cand: Vec<Vec<(usize, usize)>> = neighbours(&best.order)
+        } else if limits.neighbours && (!limits.local || windows.is_some()) {
+            let near = if limits.local {
+                neighbours_within(&best.order, window::WINDOW_MAX)
+            } else {
+                neighbours(&best.order)
+            };
+            let subsets = if limits.local {
+                Vec::new()
+            } else {
+                subset_neighbours(&best.order, &optional)
+            };
+            let mut cand: Vec<Vec<(usize, usize)>> = near
                 .into_iter()
-                .chain(subset_neighbours(&best.order, &optional))
+                .chain(subsets)
                 .filter(|o| !tried.contains(o) && !o.is_empty())
                 .collect();
             cand.push(best.order.clone());
@@ -301,9 +351,88 @@ pub fn improve_order(
                 log.stop = MoveStop::Stale;
                 break 'outer;
             }
+            if stale_windows >= WINDOW_STALE_MOVES {
+                log.stop = MoveStop::StaleWindows;
+                break 'outer;
+            }
             if limits.iterations.is_some_and(|n| log.iterations >= n) {
                 log.stop = MoveStop::Iterations;
                 break 'outer;
+            }
+            // The changed positions and WINDOW_PAD visits either side (the
+            // route's speed where the window starts and ends is the
+            // incumbent's; a visit of slack lets it adapt).
+            let piece = windows.as_ref().and_then(|b| {
+                window::span(&best.order, &order)
+                    .filter(|(i, j)| j - i < window::WINDOW_MAX)
+                    .map(|(i, j)| {
+                        let pad = window::WINDOW_PAD;
+                        (b, (i.saturating_sub(pad), (j + pad).min(order.len() - 1)))
+                    })
+            });
+            if let Some((bounds, piece)) = piece {
+                tried.insert(order.clone());
+                // The same visits between the same two states were solved
+                // before (a move elsewhere kept this piece of route).
+                let key = window::key(&best, &order, piece);
+                if !solved_windows.insert(key) {
+                    continue;
+                }
+                let mut o = opts.clone();
+                o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
+                o.solve.verbose = false;
+                if o.solve.algorithm == crate::Algorithm::Auto {
+                    o.solve.algorithm = crate::Algorithm::InteriorPoint;
+                }
+                log.tried += 1;
+                log.windows += 1;
+                stale_windows += 1;
+                let Ok(Some(m)) = window::solve_window(
+                    problem,
+                    bounds,
+                    &o,
+                    &best,
+                    &order,
+                    piece,
+                    opts.solve.verbose,
+                ) else {
+                    continue;
+                };
+                // Work in whole-route terms: a window of m visits of K costs
+                // its iterations times (2m + 1) / (2K + 1).
+                let k = best.order.len();
+                let m_visits = piece.1 - piece.0 + 1;
+                log.iterations += (m.iterations * (2 * m_visits + 1)).div_ceil(2 * k + 1);
+                log.verified += usize::from(m.verified);
+                let Some(r) = m.better else { continue };
+                let (new, old) = (r.outcome.report.objective, best.outcome.report.objective);
+                if new < old - IMPROVEMENT * old.abs().max(1.0) {
+                    log.improvements.push(Improvement {
+                        at_s: start.elapsed().as_secs_f64(),
+                        objective: new,
+                    });
+                    if opts.solve.verbose {
+                        eprintln!(
+                            "order move {} (window {}..={}): objective {:.9} -> {:.9} ({:.2} s)",
+                            log.tried,
+                            piece.0,
+                            piece.1,
+                            old,
+                            new,
+                            start.elapsed().as_secs_f64()
+                        );
+                    }
+                    best = r;
+                    stale = 0;
+                    stale_windows = 0;
+                    continue 'outer;
+                }
+                continue;
+            }
+            // A local search re-solves whole orders only for the seed's
+            // other first orders.
+            if limits.local && !from_queue {
+                continue;
             }
             stale += 1;
             tried.insert(order.clone());
@@ -388,6 +517,7 @@ pub fn improve_order(
                 }
                 best = r;
                 stale = 0;
+                stale_windows = 0;
                 continue 'outer;
             }
         }

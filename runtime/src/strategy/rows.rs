@@ -30,6 +30,27 @@ impl QuadricRows {
     fn curved(&self) -> bool {
         self.q.iter().any(|q| q.iter().any(|&x| x != 0.0))
     }
+    /// The rows of `p + o` written in `p`: `(p+o)ᵀQ(p+o) + bᵀ(p+o) + c`
+    /// is `pᵀQp + (b + 2Qo)ᵀp + (oᵀQo + bᵀo + c)` (`Q` symmetric).
+    fn shift(&mut self, o: &[f64]) {
+        if o.iter().all(|&x| x == 0.0) {
+            return;
+        }
+        let d = self.d();
+        for r in 0..self.c.len() {
+            let q = &self.q[r];
+            let qo: Vec<f64> = (0..d)
+                .map(|i| (0..d).map(|j| q[i * d + j] * o[j]).sum())
+                .collect();
+            let b = &mut self.b[r];
+            let bo: f64 = b.iter().zip(o).map(|(x, y)| x * y).sum();
+            let oqo: f64 = qo.iter().zip(o).map(|(x, y)| x * y).sum();
+            for i in 0..d {
+                b[i] += 2.0 * qo[i];
+            }
+            self.c[r] += oqo + bo;
+        }
+    }
     fn linear(&mut self, normal: &[f64], offset: f64) {
         let d = self.d();
         self.q.push(vec![0.0; d * d]);
@@ -171,7 +192,90 @@ pub(crate) fn static_columns(problem: &Problem, pos: &[usize], f: usize) -> Opti
     if jp.cols.iter().any(|c| !pos.contains(c)) {
         return None;
     }
+    label_shift(problem, pos, f)?;
     Some(pos.to_vec())
+}
+
+/// The constant `o` with family `f`'s set function reading the point
+/// `v[pos] + o`: zero when it reads the position itself, a label's offset
+/// (`l = (x + 2, y)`) otherwise; `None` when neither (a label that turns
+/// with a heading). Rows on the position without it put the vehicle, not
+/// the label, in the city (8.33 against 4.38). Judged by the member's
+/// shape and the family's set function agreeing on a grid around it.
+pub(crate) fn label_shift(problem: &Problem, pos: &[usize], f: usize) -> Option<Vec<f64>> {
+    let fam = &problem.sets[f];
+    let d = pos.len();
+    let Some(m) = fam.members.iter().find(|m| m.shape.is_some()) else {
+        return Some(vec![0.0; d]);
+    };
+    let zero = vec![0.0; d];
+    if reads_position(problem, pos, f, m, &zero) {
+        return Some(zero);
+    }
+    let crate::tgraph::LabelMap::Explicit(h) = &problem.label else {
+        return None;
+    };
+    let v = super::guess::probe_point(problem);
+    let mut l = vec![0.0; h.kernel.nout()];
+    h.kernel.eval(&v, &h.params, &mut l).ok()?;
+    let coords: Vec<usize> = if fam.coords.is_empty() {
+        (0..d).collect()
+    } else {
+        fam.coords.clone()
+    };
+    let o: Vec<f64> = (0..d)
+        .map(|k| Some(l.get(*coords.get(k)?)? - v[pos[k]]))
+        .collect::<Option<_>>()?;
+    reads_position(problem, pos, f, m, &o).then_some(o)
+}
+
+/// Whether `phi(v) <= 0` of family `f` at member `m` is its shape's
+/// membership of `v[pos] + shift`, on a grid over the shape's bounds
+/// widened by half their size on each side (points on the boundary
+/// skipped).
+fn reads_position(
+    problem: &Problem,
+    pos: &[usize],
+    f: usize,
+    m: &crate::tgraph::Member,
+    shift: &[f64],
+) -> bool {
+    let Some(shape) = m.shape.as_ref() else {
+        return true;
+    };
+    let Some((lo, hi)) = shape.bounds() else {
+        return true;
+    };
+    let d = pos.len();
+    if lo.len() != d || d > 3 {
+        return true;
+    }
+    const N: usize = 7;
+    let mut v = super::guess::probe_point(problem);
+    let mut o = [0.0];
+    let total = N.pow(d as u32);
+    for k in 0..total {
+        let mut p = vec![0.0; d];
+        let mut r = k;
+        for i in 0..d {
+            let s = (r % N) as f64 / (N - 1) as f64;
+            r /= N;
+            let w = hi[i] - lo[i];
+            p[i] = lo[i] - 0.5 * w + 2.0 * w * s;
+            v[pos[i]] = p[i] - shift[i];
+        }
+        let sp = shape.phi(&p);
+        if !sp.is_finite() || sp.abs() < 1e-9 {
+            continue;
+        }
+        if problem.sets[f].phi.eval(&v, &m.params, &mut o).is_err() || !o[0].is_finite() {
+            return false;
+        }
+        if (o[0] <= 0.0) != (sp <= 0.0) {
+            return false;
+        }
+    }
+    true
 }
 
 fn rows_bound(r: QuadricRows) -> Option<Bound> {
@@ -242,7 +346,13 @@ fn push_inside(r: &mut QuadricRows, s: &Shape) -> Option<()> {
 
 /// The rows (each `<= 0` inside) holding a dwell in `cell` of a member, over
 /// the position columns `cols`.
+#[cfg(test)]
 pub(crate) fn cell_rows(nv: usize, cols: &[usize], cell: &Cell) -> Option<Bound> {
+    rows_bound(cell_quadrics(nv, cols, cell)?)
+}
+
+/// [`cell_rows`] before they become a kernel.
+fn cell_quadrics(nv: usize, cols: &[usize], cell: &Cell) -> Option<QuadricRows> {
     let mut r = QuadricRows {
         nv,
         cols: cols.to_vec(),
@@ -263,7 +373,7 @@ pub(crate) fn cell_rows(nv: usize, cols: &[usize], cell: &Cell) -> Option<Bound>
             _ => return None,
         }
     }
-    rows_bound(r)
+    Some(r)
 }
 
 /// Rows `<= 0` inside a city member, for its dwell: `None` keeps the
@@ -278,11 +388,12 @@ pub(crate) fn city_rows(
     cell: usize,
 ) -> Option<Bound> {
     let cols = static_columns(problem, pos, f)?;
+    let shift = label_shift(problem, pos, f)?;
     let shape = problem.sets[f].members[m].shape.as_ref()?;
     if shape.dim()? != cols.len() {
         return None;
     }
-    if shape.is_primitive() {
+    let mut rows = if shape.is_primitive() {
         if matches!(shape, Shape::Ellipse { .. }) {
             return None;
         }
@@ -290,14 +401,17 @@ pub(crate) fn city_rows(
             inside: vec![shape.clone()],
             outside: Vec::new(),
         };
-        return cell_rows(problem.nv(), &cols, &cell);
-    }
-    let cells = crate::shape::cells(shape)?;
-    cell_rows(
-        problem.nv(),
-        &cols,
-        cells.get(cell.min(cells.len().saturating_sub(1)))?,
-    )
+        cell_quadrics(problem.nv(), &cols, &cell)?
+    } else {
+        let cells = crate::shape::cells(shape)?;
+        cell_quadrics(
+            problem.nv(),
+            &cols,
+            cells.get(cell.min(cells.len().saturating_sub(1)))?,
+        )?
+    };
+    rows.shift(&shift);
+    rows_bound(rows)
 }
 
 /// The parts of a forbidden member's union (`A union B union …` of
@@ -311,6 +425,9 @@ pub(crate) fn forbid_parts(
     m: usize,
 ) -> Option<Vec<Bound>> {
     let cols = static_columns(problem, pos, f)?;
+    if label_shift(problem, pos, f)?.iter().any(|&o| o != 0.0) {
+        return None;
+    }
     let shape = problem.sets[f].members[m].shape.as_ref()?;
     if !matches!(shape, Shape::Union(..)) || shape.dim()? != cols.len() {
         return None;

@@ -418,6 +418,9 @@ pub fn seed(
             continue;
         }
         for (mi, m) in fam.members.iter().enumerate() {
+            if !super::measured(problem, fi, mi) {
+                continue;
+            }
             let stand_in;
             let shape: &Shape = match m.shape.as_ref() {
                 Some(s) => s,

@@ -127,6 +127,9 @@ impl Schedule {
             }
             let moving = fam.phi.jac_pattern().cols.contains(&(nv - 1));
             for (mi, m) in fam.members.iter().enumerate() {
+                if !super::measured(problem, fi, mi) {
+                    continue;
+                }
                 any_time |= moving || m.window.is_some();
                 let c0 = match &m.geometry {
                     Some(g) => super::order::center(g),
