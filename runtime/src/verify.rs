@@ -422,6 +422,9 @@ pub(crate) fn quad(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, cells: usize) 
     0.5 * h * s
 }
 
+/// A replay whose relative drift stays below this is the answer itself.
+const SAME_REPLAY: f64 = 1e-11;
+
 /// How many times the tolerance, and the sum of the grid cells' own
 /// errors, the drift of a replay from `t0` must be for the dynamics to be
 /// judged cell by cell (an unstable plant).
@@ -905,7 +908,11 @@ pub fn verify(
     // its controls pass beside, or a chattering control may earn an
     // integral the states only collect at the nodes).
     let ep = &problem.endpoint;
-    let judged = !problem.functionals.is_empty() || !problem.integrals.is_empty();
+    // A replay that reproduces the answer's states at every grid point to
+    // rounding (integrators under a zero-order hold: CETSP's 500 disks) has
+    // the answer's functionals: not judged twice.
+    let judged = (!problem.functionals.is_empty() || !problem.integrals.is_empty())
+        && worst_dyn > SAME_REPLAY;
     let mut shifts = Vec::new();
     let (fr, qr) = if judged {
         let replayed = Replayed {

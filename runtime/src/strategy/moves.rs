@@ -252,6 +252,35 @@ pub fn subset_neighbours<T: Clone + Eq + std::hash::Hash>(
     out
 }
 
+/// Whether `r` improves on `best` by more than rounding (1e-9 accepted
+/// re-solves of the same route 1e-8 apart, each resetting the stale
+/// count); logs the improvement, and prints it with `what` (the move's
+/// description) when that is given.
+fn accept(
+    log: &mut MoveLog,
+    best: &Sequenced,
+    r: &Sequenced,
+    start: Instant,
+    what: Option<&str>,
+) -> bool {
+    let (new, old) = (r.outcome.report.objective, best.outcome.report.objective);
+    if new >= old - IMPROVEMENT * old.abs().max(1.0) {
+        return false;
+    }
+    let at_s = start.elapsed().as_secs_f64();
+    log.improvements.push(Improvement {
+        at_s,
+        objective: new,
+    });
+    if let Some(what) = what {
+        eprintln!(
+            "order move {}{what}: objective {old:.9} -> {new:.9} ({at_s:.2} s)",
+            log.tried
+        );
+    }
+    true
+}
+
 /// Improves a verified `first` answer of [`solve_sequenced`] by re-solving
 /// neighbouring orders within `limits`. Returns the best verified answer
 /// (`first` itself when nothing better verified, or when `first` is not
@@ -405,23 +434,14 @@ pub fn improve_order(
                 log.iterations += (m.iterations * (2 * m_visits + 1)).div_ceil(2 * k + 1);
                 log.verified += usize::from(m.verified);
                 let Some(r) = m.better else { continue };
-                let (new, old) = (r.outcome.report.objective, best.outcome.report.objective);
-                if new < old - IMPROVEMENT * old.abs().max(1.0) {
-                    log.improvements.push(Improvement {
-                        at_s: start.elapsed().as_secs_f64(),
-                        objective: new,
-                    });
-                    if opts.solve.verbose {
-                        eprintln!(
-                            "order move {} (window {}..={}): objective {:.9} -> {:.9} ({:.2} s)",
-                            log.tried,
-                            piece.0,
-                            piece.1,
-                            old,
-                            new,
-                            start.elapsed().as_secs_f64()
-                        );
-                    }
+                let what = format!(" (window {}..={})", piece.0, piece.1);
+                if accept(
+                    &mut log,
+                    &best,
+                    &r,
+                    start,
+                    opts.solve.verbose.then_some(&what),
+                ) {
                     best = r;
                     stale = 0;
                     stale_windows = 0;
@@ -498,23 +518,7 @@ pub fn improve_order(
                 }
                 r = f;
             }
-            let new = r.outcome.report.objective;
-            // Better by more than rounding (1e-9 accepted re-solves of the
-            // same route 1e-8 apart, each resetting the stale count).
-            if new < old - IMPROVEMENT * old.abs().max(1.0) {
-                log.improvements.push(Improvement {
-                    at_s: start.elapsed().as_secs_f64(),
-                    objective: new,
-                });
-                if opts.solve.verbose {
-                    eprintln!(
-                        "order move {}: objective {:.9} -> {:.9} ({:.2} s)",
-                        log.tried,
-                        old,
-                        new,
-                        start.elapsed().as_secs_f64()
-                    );
-                }
+            if accept(&mut log, &best, &r, start, opts.solve.verbose.then_some("")) {
                 best = r;
                 stale = 0;
                 stale_windows = 0;
