@@ -534,3 +534,17 @@ fn an_end_in_a_box_solves_written_in_place_or_declared() {
         assert_eq!(order.len(), 1, "{model}: {order:?}");
     }
 }
+
+#[test]
+fn a_camera_ahead_of_the_vehicle_touches_a_set_algebra_region() {
+    // The label is the vehicle's position plus (1, 0); the region is a
+    // disk minus a box, so its visit is held by one convex cell's rows.
+    // Those rows read the position columns: without the label's offset
+    // they put the vehicle, not the footprint, in the region. Optimum
+    // 2 sqrt(5.2) (the model's header); the W visit's margin costs ~7e-5.
+    let opt = 2.0 * 5.2f64.sqrt();
+    let v = solve_model_verified("offset_camera_minus.tgx");
+    let j = v["objective"].as_f64().expect("objective");
+    assert!(j >= opt - 1e-7, "{j} below the optimum {opt}");
+    assert!(j < opt * (1.0 + 2e-4), "{j} more than 2e-4 above {opt}");
+}

@@ -69,6 +69,7 @@ fn a_swap_re_solved_in_a_window_is_verified_and_as_good_as_a_whole_re_solve() {
     let span = window::span(&bad, &good).expect("they differ");
     assert_eq!(span, (2, 3));
     let padded = (span.0 - 1, span.1 + 1);
+    assert_eq!(window::piece(&bad, &good), Some(padded));
     let o = SequencedOptions::default();
     let m = window::solve_window(problem, &bounds, &o, &incumbent, &good, padded, false)
         .expect("window solve")

@@ -57,6 +57,14 @@ pub trait PointFn: Send + Sync {
 /// Shared handle to a kernel.
 pub type Kernel = Arc<dyn PointFn>;
 
+/// Whether a kernel over the phase point `v = [x, u, p, t]` reads the time
+/// (its last input), by its Jacobian's sparsity: a moving set, a
+/// time-dependent dynamics or path function.
+pub fn reads_time(k: &dyn PointFn) -> bool {
+    let n = k.nin();
+    n > 0 && k.jac_pattern().cols.contains(&(n - 1))
+}
+
 /// A kernel together with the parameter vector of one instance of it.
 #[derive(Clone)]
 pub struct Bound {

@@ -430,53 +430,71 @@ const SAME_REPLAY: f64 = 1e-11;
 /// judged cell by cell (an unstable plant).
 const AMPLIFIED: f64 = 100.0;
 
-/// One classical RK4 step of the dynamics from `(a, x)` to `b`, with the
-/// controls (and statics) read from `traj`. Stage times are nudged inside
+/// Classical RK4 steps of the dynamics from `(a, x)` to `b`, with the
+/// controls (and statics) read from a trajectory; the buffers are reused. Stage times are nudged inside
 /// `(a, b)` so a control jump at a breakpoint is seen from the correct side.
 /// The grid merges points closer than `merge`, so a phase boundary can sit
 /// up to `merge` inside the cell (a dwell the solver shrank to ~1e-9): the
 /// nudge steps past that sliver too, or the first stage reads the shrunk
 /// phase's control for the whole cell.
-fn rk4_step(
-    problem: &Problem,
-    traj: &dyn Trajectory,
-    x: &mut [f64],
-    (a, b): (f64, f64),
-    merge: f64,
-    v: &mut [f64],
-) -> Result<(), EvalError> {
-    let nx = x.len();
-    let nv = v.len();
-    let h = b - a;
-    if h <= 0.0 {
-        return Ok(());
-    }
-    let nudge = (1e-9 * h).max(2.0 * merge).min(0.25 * h);
-    let stages = [
-        (a + nudge, 0.0),
-        (a + 0.5 * h, 0.5),
-        (a + 0.5 * h, 0.5),
-        (b - nudge, 1.0),
-    ];
-    let mut ks = [vec![0.0; nx], vec![0.0; nx], vec![0.0; nx], vec![0.0; nx]];
-    for s in 0..4 {
-        let (ts, c) = stages[s];
-        let (lo, hi) = (traj.t0(), traj.tf());
-        traj.point(ts.clamp(lo.min(hi), hi.max(lo)), v);
-        for i in 0..nx {
-            let base = if s == 0 { 0.0 } else { ks[s - 1][i] };
-            v[i] = x[i] + c * h * base;
+struct Rk4 {
+    /// The phase point of a stage.
+    v: Vec<f64>,
+    /// The four stage derivatives.
+    ks: [Vec<f64>; 4],
+    /// A state being stepped ([`Replayed`]).
+    x: Vec<f64>,
+}
+
+impl Rk4 {
+    fn new(nx: usize, nv: usize) -> Rk4 {
+        Rk4 {
+            v: vec![0.0; nv],
+            ks: std::array::from_fn(|_| vec![0.0; nx]),
+            x: vec![0.0; nx],
         }
-        v[nv - 1] = a + c * h;
-        problem
-            .dynamics
-            .kernel
-            .eval(v, &problem.dynamics.params, &mut ks[s])?;
     }
-    for i in 0..nx {
-        x[i] += h / 6.0 * (ks[0][i] + 2.0 * ks[1][i] + 2.0 * ks[2][i] + ks[3][i]);
+
+    fn step(
+        &mut self,
+        problem: &Problem,
+        traj: &dyn Trajectory,
+        x: &mut [f64],
+        (a, b): (f64, f64),
+        merge: f64,
+    ) -> Result<(), EvalError> {
+        let nx = x.len();
+        let nv = self.v.len();
+        let h = b - a;
+        if h <= 0.0 {
+            return Ok(());
+        }
+        let nudge = (1e-9 * h).max(2.0 * merge).min(0.25 * h);
+        let stages = [
+            (a + nudge, 0.0),
+            (a + 0.5 * h, 0.5),
+            (a + 0.5 * h, 0.5),
+            (b - nudge, 1.0),
+        ];
+        let (lo, hi) = (traj.t0(), traj.tf());
+        for (s, &(ts, c)) in stages.iter().enumerate() {
+            traj.point(ts.clamp(lo.min(hi), hi.max(lo)), &mut self.v);
+            for (i, &xi) in x.iter().enumerate() {
+                let base = if s == 0 { 0.0 } else { self.ks[s - 1][i] };
+                self.v[i] = xi + c * h * base;
+            }
+            self.v[nv - 1] = a + c * h;
+            problem
+                .dynamics
+                .kernel
+                .eval(&self.v, &problem.dynamics.params, &mut self.ks[s])?;
+        }
+        let ks = &self.ks;
+        for i in 0..nx {
+            x[i] += h / 6.0 * (ks[0][i] + 2.0 * ks[1][i] + 2.0 * ks[2][i] + ks[3][i]);
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 /// The trajectory the answer's controls produce: the states of an RK4
@@ -493,6 +511,7 @@ struct Replayed<'a> {
     /// `grid.len() × nx` states.
     states: Vec<f64>,
     merge: f64,
+    rk4: std::cell::RefCell<Rk4>,
 }
 
 impl Trajectory for Replayed<'_> {
@@ -509,13 +528,20 @@ impl Trajectory for Replayed<'_> {
             .partition_point(|&g| g <= t)
             .saturating_sub(1)
             .min(self.grid.len() - 1);
-        let mut x = self.states[k * nx..(k + 1) * nx].to_vec();
+        let rk4 = &mut *self.rk4.borrow_mut();
+        let mut x = std::mem::take(&mut rk4.x);
+        x.copy_from_slice(&self.states[k * nx..(k + 1) * nx]);
         let a = self.grid[k];
-        if t > a && rk4_step(self.problem, self.base, &mut x, (a, t), self.merge, v).is_err() {
+        if t > a
+            && rk4
+                .step(self.problem, self.base, &mut x, (a, t), self.merge)
+                .is_err()
+        {
             x.fill(f64::NAN);
         }
         self.base.point(t, v);
         v[..nx].copy_from_slice(&x);
+        rk4.x = x;
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.base.breakpoints()
@@ -826,44 +852,55 @@ pub fn verify(
         }
     }
 
-    // Dynamics: RK4 of the controls from x(t0), against the states; and
-    // each grid cell alone, from the answer's state at its start.
+    // Dynamics: RK4 of the controls from x(t0), against the states.
     let merge = grid_merge(t0, tf);
+    let mut rk4 = Rk4::new(nx, nv);
     let mut xi: Vec<f64> = ctx.at(t0)[..nx].to_vec();
     let mut replay = Vec::with_capacity(g.len() * nx);
     replay.extend_from_slice(&xi);
-    let mut restarted = replay.clone();
     let mut xscale = vec![1.0f64; nx];
     let mut worst_dyn = 0.0f64;
-    let mut local_sum = 0.0f64;
-    let mut vbuf = vec![0.0; nv];
     for k in 0..g.len() - 1 {
-        let mut xl = ctx.at(g[k])[..nx].to_vec();
-        rk4_step(problem, traj, &mut xi, (g[k], g[k + 1]), merge, &mut vbuf)?;
-        rk4_step(problem, traj, &mut xl, (g[k], g[k + 1]), merge, &mut vbuf)?;
+        rk4.step(problem, traj, &mut xi, (g[k], g[k + 1]), merge)?;
         replay.extend_from_slice(&xi);
-        restarted.extend_from_slice(&xl);
-        let xs = ctx.at(g[k + 1])[..nx].to_vec();
-        let mut local = 0.0f64;
+        let xs = &ctx.at(g[k + 1])[..nx];
         for i in 0..nx {
             xscale[i] = xscale[i].max(xs[i].abs());
             worst_dyn = worst_dyn.max((xi[i] - xs[i]).abs() / xscale[i]);
-            local = local.max((xl[i] - xs[i]).abs() / xscale[i]);
         }
-        local_sum += local;
     }
     // An unstable plant (x' = x + u over 20 time units) multiplies any
     // rounding by e^20: one integration from t0 rejects every answer. When
-    // the cells' own errors add up to within the tolerance, that drift is
-    // the plant's, not the answer's: the dynamics are judged by the sum of
-    // the cells' errors, and what the controls achieve by the restarted
-    // replay (each cell from the answer's state).
-    // Only a drift of a hundred times the tolerance and the cells' sum: a
-    // cell's velocity error carried into the position over the horizon
-    // (x'' = -x + u over pi) is the answer's error, not the plant's.
-    let amplified = local_sum <= tol.dynamics
-        && worst_dyn > AMPLIFIED * tol.dynamics
-        && worst_dyn > AMPLIFIED * local_sum;
+    // the drift is a hundred times the tolerance, each grid cell is also
+    // integrated alone from the answer's state; when those cells' errors
+    // add up to within the tolerance and to a hundredth of the drift, the
+    // drift is the plant's, not the answer's: the dynamics are judged by
+    // that sum, and what the controls achieve by the restarted replay. (A
+    // cell's velocity error carried into the position over the horizon,
+    // x'' = -x + u over pi, stays the answer's error.)
+    let mut amplified = false;
+    let mut worst_dyn_restarted = worst_dyn;
+    if worst_dyn > AMPLIFIED * tol.dynamics {
+        let mut restarted = Vec::with_capacity(g.len() * nx);
+        restarted.extend_from_slice(&replay[..nx]);
+        let mut local_sum = 0.0f64;
+        let mut xl = vec![0.0; nx];
+        for k in 0..g.len() - 1 {
+            xl.copy_from_slice(&ctx.at(g[k])[..nx]);
+            rk4.step(problem, traj, &mut xl, (g[k], g[k + 1]), merge)?;
+            restarted.extend_from_slice(&xl);
+            let xs = &ctx.at(g[k + 1])[..nx];
+            local_sum += (0..nx)
+                .map(|i| (xl[i] - xs[i]).abs() / xscale[i])
+                .fold(0.0, f64::max);
+        }
+        amplified = local_sum <= tol.dynamics && worst_dyn > AMPLIFIED * local_sum;
+        if amplified {
+            replay = restarted;
+            xi.copy_from_slice(&replay[replay.len() - nx..]);
+            worst_dyn_restarted = local_sum;
+        }
+    }
     let dyn_name = if amplified {
         format!(
             "dynamics (RK4 of controls vs states, relative, restarted at every grid point: \
@@ -875,15 +912,15 @@ pub fn verify(
     checks.push(check(
         CheckKind::Dynamics,
         dyn_name,
-        if amplified { local_sum } else { worst_dyn },
+        if amplified {
+            worst_dyn_restarted
+        } else {
+            worst_dyn
+        },
         0.0,
         tol.dynamics,
         0.0,
     ));
-    if amplified {
-        replay = restarted;
-        xi = replay[replay.len() - nx..].to_vec();
-    }
 
     // Endpoint with exact functionals and integrals.
     let vt0 = ctx.at(t0).to_vec();
@@ -914,13 +951,14 @@ pub fn verify(
     let judged = (!problem.functionals.is_empty() || !problem.integrals.is_empty())
         && worst_dyn > SAME_REPLAY;
     let mut shifts = Vec::new();
-    let (fr, qr) = if judged {
+    let replayed_values = if judged {
         let replayed = Replayed {
             base: traj,
             problem,
             grid: &g,
             states: replay,
             merge,
+            rk4: std::cell::RefCell::new(Rk4::new(nx, nv)),
         };
         let mut rctx = Ctx {
             traj: &replayed,
@@ -969,12 +1007,15 @@ pub fn verify(
                 shifts.push((key, shift));
             }
         }
-        (fr, qr)
+        Some((fr, qr))
     } else {
-        (fvals.clone(), qvals.clone())
+        None
     };
+    let (fr, qr) = replayed_values
+        .as_ref()
+        .map_or((&fvals, &qvals), |(f, q)| (f, q));
     // The objective the controls achieve: the final state re-integrated.
-    let out_r = endpoint(&xi, &fr, &qr)?;
+    let out_r = endpoint(&xi, fr, qr)?;
     checks.push(check(
         CheckKind::Achieved,
         "objective achieved by the re-integrated controls (relative difference)".into(),
@@ -986,7 +1027,7 @@ pub fn verify(
     let rows_r = if judged {
         // The final state is the answer's here: its drift is the dynamics
         // check's to judge, at the dynamics tolerance.
-        Some(endpoint(&vtf[..nx], &fr, &qr)?)
+        Some(endpoint(&vtf[..nx], fr, qr)?)
     } else {
         None
     };

@@ -156,29 +156,6 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(super) fn lower_membership(&mut self, elem: &Expr, set: &ast::SetExpr, span: Span) {
-        // A box is its coordinates' bounds: `lo <= l(tf) <= hi` row by row
-        // (its set function, a max of the faces, made the endpoint
-        // nonsmooth: `l(tf) in box(..)` ended at an iteration limit where
-        // the same end as a disk solved).
-        if let ast::SetExprKind::Shape { name, args } = &set.kind {
-            if name.name == "box" && args.len() == 2 {
-                for (op, bound) in [(RelOp::Ge, &args[0]), (RelOp::Le, &args[1])] {
-                    let rel = Stmt {
-                        kind: StmtKind::Rel {
-                            first: elem.clone(),
-                            rest: vec![ast::RelTail {
-                                op,
-                                op_span: name.span,
-                                rhs: bound.clone(),
-                            }],
-                        },
-                        span,
-                    };
-                    self.lower_end_stmt(&rel);
-                }
-                return;
-            }
-        }
         // elem must be `v(t0)` / `v(tf)` for a pointwise v
         let (inner, at) = match &elem.kind {
             ExprKind::Call { callee, args } if args.len() == 1 => match args[0].as_name() {
@@ -233,6 +210,29 @@ impl<'a> Lowerer<'a> {
                 }
             },
             _ => {
+                // A box is its coordinates' bounds: `lo <= l(tf) <= hi` row by row
+                // (its set function, a max of the faces, made the endpoint
+                // nonsmooth: `l(tf) in box(..)` ended at an iteration limit where
+                // the same end as a disk solved).
+                if let ast::SetExprKind::Shape { name, args } = &set.kind {
+                    if name.name == "box" && args.len() == 2 {
+                        for (op, bound) in [(RelOp::Ge, &args[0]), (RelOp::Le, &args[1])] {
+                            let rel = Stmt {
+                                kind: StmtKind::Rel {
+                                    first: elem.clone(),
+                                    rest: vec![ast::RelTail {
+                                        op,
+                                        op_span: name.span,
+                                        rhs: bound.clone(),
+                                    }],
+                                },
+                                span,
+                            };
+                            self.lower_end_stmt(&rel);
+                        }
+                        return;
+                    }
+                }
                 // an anonymous region on these coordinates
                 let mut kb = KB::default();
                 let Some(shape) = self.lower_set_expr(set, coords.len(), &mut kb) else {

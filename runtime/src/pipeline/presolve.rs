@@ -111,8 +111,7 @@ fn endpoints_in_forbidden(p: &Problem, hints: &Hints) -> Option<String> {
                 continue;
             }
             // Shapes are of t = 0: a moving set is judged at the start only.
-            let time_col = p.nv() - 1;
-            let moving = fam.phi.jac_pattern().cols.contains(&time_col);
+            let moving = crate::tgraph::reads_time(&*fam.phi);
             if moving && what == "end" {
                 continue;
             }

@@ -200,10 +200,9 @@ pub(super) fn repair(
     }
     // The controls, re-integrated, miss what the answer's states reach: the
     // members they drift out of are held deeper by that drift (the mesh is
-    // refined too, which shrinks the drift itself).
-    // While the dynamics themselves fail, the drift is the mesh's to
-    // shrink: a margin sized on it (3e-2 on a first coarse solve) would be
-    // held for good.
+    // refined too, which shrinks the drift itself). Not while the dynamics
+    // themselves fail: then the drift is the mesh's to shrink, and a margin
+    // sized on it (3e-2 on a first coarse solve) would be held for good.
     let fails = |k: &dyn Fn(&CheckKind) -> bool| report.failures().any(|c| k(&c.kind));
     if fails(&|k| matches!(k, CheckKind::Replayed { .. }))
         && !fails(&|k| matches!(k, CheckKind::Dynamics))

@@ -102,7 +102,6 @@ pub struct Stage {
     pub mesh_error: Option<f64>,
 }
 
-/// Whether an NLP status is a converged answer (optimal or acceptable).
 /// Whether some functional is on city member `(family, member)`: a city
 /// nothing is measured on is not visited (a finish box declared as a city
 /// for `l(tf) in Fin` was routed through mid-tour: 23.0 against 12.0).
@@ -113,6 +112,7 @@ pub(crate) fn measured(problem: &Problem, family: usize, member: usize) -> bool 
         .any(|f| f.family == family && f.member == member)
 }
 
+/// Whether an NLP status is a converged answer (optimal or acceptable).
 pub(crate) fn converged(s: Status) -> bool {
     matches!(s, Status::Optimal | Status::Acceptable)
 }

@@ -388,17 +388,16 @@ pub fn improve_order(
                 log.stop = MoveStop::Iterations;
                 break 'outer;
             }
-            // The changed positions and WINDOW_PAD visits either side (the
-            // route's speed where the window starts and ends is the
-            // incumbent's; a visit of slack lets it adapt).
-            let piece = windows.as_ref().and_then(|b| {
-                window::span(&best.order, &order)
-                    .filter(|(i, j)| j - i < window::WINDOW_MAX)
-                    .map(|(i, j)| {
-                        let pad = window::WINDOW_PAD;
-                        (b, (i.saturating_sub(pad), (j + pad).min(order.len() - 1)))
-                    })
-            });
+            // Each re-solve's options: the order's own time, quiet.
+            let re_solve = || {
+                let mut o = opts.clone();
+                o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
+                o.solve.verbose = false;
+                o
+            };
+            let piece = windows
+                .as_ref()
+                .and_then(|b| Some((b, window::piece(&best.order, &order)?)));
             if let Some((bounds, piece)) = piece {
                 tried.insert(order.clone());
                 // The same visits between the same two states were solved
@@ -407,9 +406,7 @@ pub fn improve_order(
                 if !solved_windows.insert(key) {
                     continue;
                 }
-                let mut o = opts.clone();
-                o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
-                o.solve.verbose = false;
+                let mut o = re_solve();
                 if o.solve.algorithm == crate::Algorithm::Auto {
                     o.solve.algorithm = crate::Algorithm::InteriorPoint;
                 }
@@ -456,10 +453,8 @@ pub fn improve_order(
             }
             stale += 1;
             tried.insert(order.clone());
-            let mut o = opts.clone();
+            let mut o = re_solve();
             o.order = Some(order);
-            o.time_limit = Some(o.time_limit.map_or(left, |l| l.min(left)));
-            o.solve.verbose = false;
             // One re-solve may not spend more than the iterations left (op's
             // re-solves ran 1 080 iterations, 8.5 s, on a budget of 200
             // before this cap), except that once per search one ranked

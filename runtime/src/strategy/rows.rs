@@ -178,10 +178,12 @@ fn lower_pattern(nv: usize, cols: &[usize]) -> Pattern {
     p
 }
 
-/// The position columns of a family's points when its set function is
-/// fixed in time and reads nothing but them (`None` otherwise: a moving
-/// set, or a label beyond the position, keeps its own set function).
-pub(crate) fn static_columns(problem: &Problem, pos: &[usize], f: usize) -> Option<Vec<usize>> {
+/// When family `f`'s set function is fixed in time and reads nothing but
+/// the position columns `pos`: the constant offset `o` at which it reads
+/// them ([`label_shift`]: the rows hold `v[pos] + o`). `None` otherwise
+/// (a moving set, or a label beyond the position, keeps its own set
+/// function).
+pub(crate) fn static_shift(problem: &Problem, pos: &[usize], f: usize) -> Option<Vec<f64>> {
     let fam = &problem.sets[f];
     let d = pos.len();
     let plain = fam.coords.is_empty() || fam.coords == (0..d).collect::<Vec<_>>();
@@ -192,8 +194,7 @@ pub(crate) fn static_columns(problem: &Problem, pos: &[usize], f: usize) -> Opti
     if jp.cols.iter().any(|c| !pos.contains(c)) {
         return None;
     }
-    label_shift(problem, pos, f)?;
-    Some(pos.to_vec())
+    label_shift(problem, pos, f)
 }
 
 /// The constant `o` with family `f`'s set function reading the point
@@ -202,7 +203,7 @@ pub(crate) fn static_columns(problem: &Problem, pos: &[usize], f: usize) -> Opti
 /// with a heading). Rows on the position without it put the vehicle, not
 /// the label, in the city (8.33 against 4.38). Judged by the member's
 /// shape and the family's set function agreeing on a grid around it.
-pub(crate) fn label_shift(problem: &Problem, pos: &[usize], f: usize) -> Option<Vec<f64>> {
+fn label_shift(problem: &Problem, pos: &[usize], f: usize) -> Option<Vec<f64>> {
     let fam = &problem.sets[f];
     let d = pos.len();
     let Some(m) = fam.members.iter().find(|m| m.shape.is_some()) else {
@@ -387,8 +388,8 @@ pub(crate) fn city_rows(
     m: usize,
     cell: usize,
 ) -> Option<Bound> {
-    let cols = static_columns(problem, pos, f)?;
-    let shift = label_shift(problem, pos, f)?;
+    let shift = static_shift(problem, pos, f)?;
+    let cols = pos;
     let shape = problem.sets[f].members[m].shape.as_ref()?;
     if shape.dim()? != cols.len() {
         return None;
@@ -401,12 +402,12 @@ pub(crate) fn city_rows(
             inside: vec![shape.clone()],
             outside: Vec::new(),
         };
-        cell_quadrics(problem.nv(), &cols, &cell)?
+        cell_quadrics(problem.nv(), cols, &cell)?
     } else {
         let cells = crate::shape::cells(shape)?;
         cell_quadrics(
             problem.nv(),
-            &cols,
+            cols,
             cells.get(cell.min(cells.len().saturating_sub(1)))?,
         )?
     };
@@ -424,10 +425,10 @@ pub(crate) fn forbid_parts(
     f: usize,
     m: usize,
 ) -> Option<Vec<Bound>> {
-    let cols = static_columns(problem, pos, f)?;
-    if label_shift(problem, pos, f)?.iter().any(|&o| o != 0.0) {
+    if static_shift(problem, pos, f)?.iter().any(|&o| o != 0.0) {
         return None;
     }
+    let cols = pos;
     let shape = problem.sets[f].members[m].shape.as_ref()?;
     if !matches!(shape, Shape::Union(..)) || shape.dim()? != cols.len() {
         return None;
@@ -448,7 +449,7 @@ pub(crate) fn forbid_parts(
         .iter()
         .map(|p| {
             Some(Bound {
-                kernel: Arc::new(PrimPhi::new(problem.nv(), &cols, p)),
+                kernel: Arc::new(PrimPhi::new(problem.nv(), cols, p)),
                 params: Vec::new(),
             })
         })

@@ -125,7 +125,7 @@ impl Schedule {
             if fam.role != SetRole::City {
                 continue;
             }
-            let moving = fam.phi.jac_pattern().cols.contains(&(nv - 1));
+            let moving = crate::tgraph::reads_time(&*fam.phi);
             for (mi, m) in fam.members.iter().enumerate() {
                 if !super::measured(problem, fi, mi) {
                     continue;

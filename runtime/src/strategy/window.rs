@@ -16,11 +16,13 @@
 
 use std::sync::Arc;
 
-use super::guess::{dense_jac, infer_hints, probe_point};
+use super::guess::{dense_jac, infer_hints};
 use super::sequenced::{solve_sequenced, Sequenced, SequencedOptions};
 use super::StrategyError;
 use crate::model::{EvalError, Pattern};
-use crate::tgraph::{Bound, Endpoint, FunctionalKind, Hints, PointFn, Problem, SetRole};
+use crate::tgraph::{
+    reads_time, Bound, Endpoint, FunctionalKind, Hints, PointFn, Problem, SetRole,
+};
 use crate::verify::{verify, SolutionTrajectory};
 
 /// Most visits a move may change to be re-solved in a window.
@@ -43,39 +45,16 @@ pub fn eligible(problem: &Problem) -> Option<Vec<f64>> {
     if nf == 0 {
         return None;
     }
-    let v = probe_point(problem);
-    let nv = v.len();
-    // Nothing may depend on time: the same point at another time gives
-    // the same values.
-    let at = |t: f64| {
-        let mut w = v.clone();
-        w[nv - 1] = t;
-        w
-    };
-    let (va, vb) = (at(0.37), at(5.81));
-    let same = |b: &Bound| -> bool {
-        let n = b.kernel.nout();
-        let (mut oa, mut ob) = (vec![0.0; n], vec![0.0; n]);
-        b.kernel.eval(&va, &b.params, &mut oa).is_ok()
-            && b.kernel.eval(&vb, &b.params, &mut ob).is_ok()
-            && oa.iter().zip(&ob).all(|(a, b)| a == b)
-    };
-    if !same(&problem.dynamics) || !problem.path.iter().all(|p| same(&p.g)) {
+    // Nothing may depend on time.
+    if reads_time(&*problem.dynamics.kernel)
+        || problem.path.iter().any(|p| reads_time(&*p.g.kernel))
+        || problem.sets.iter().any(|f| reads_time(&*f.phi))
+        || problem
+            .sets
+            .iter()
+            .any(|f| f.members.iter().any(|m| m.window.is_some()))
+    {
         return None;
-    }
-    for fam in &problem.sets {
-        for m in &fam.members {
-            if m.window.is_some() {
-                return None;
-            }
-            let b = Bound {
-                kernel: fam.phi.clone(),
-                params: m.params.clone(),
-            };
-            if !same(&b) {
-                return None;
-            }
-        }
     }
     let hints = infer_hints(problem).ok()?;
     let ep = &problem.endpoint;
@@ -253,6 +232,20 @@ fn window_problem(
     };
     let order = members.iter().map(|m| renumber[m]).collect();
     (w, order)
+}
+
+/// The positions of `order` a window re-solve takes in place of `base`'s:
+/// those it changes (at most [`WINDOW_MAX`]) and [`WINDOW_PAD`] more either
+/// side (the route's speed where a window starts and ends is the
+/// incumbent's; a visit of slack lets it adapt).
+pub fn piece(base: &[(usize, usize)], order: &[(usize, usize)]) -> Option<(usize, usize)> {
+    let (i, j) = span(base, order)?;
+    (j - i < WINDOW_MAX).then(|| {
+        (
+            i.saturating_sub(WINDOW_PAD),
+            (j + WINDOW_PAD).min(order.len() - 1),
+        )
+    })
 }
 
 /// The first and last positions where `order` differs from `base` (same

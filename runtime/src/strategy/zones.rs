@@ -41,7 +41,7 @@ impl Zones {
             if fam.role != SetRole::Forbidden {
                 continue;
             }
-            let fixed = super::rows::static_columns(problem, &pos, f).is_some();
+            let fixed = super::rows::static_shift(problem, &pos, f).is_some();
             for (m, mem) in fam.members.iter().enumerate() {
                 let cells = super::guess::plane_cells(mem);
                 if !fixed || mem.window.is_some() || cells.is_empty() {
